@@ -1,0 +1,143 @@
+"""`hyp collect minigrid`: labeled and unlabeled DoorMultiKey datasets.
+
+States are built directly as compact state vectors, labelled by the ground-truth predicates
+and rendered in batches, so collection never steps the env.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hypcli.data.schema import write_dataset
+from hypcli.envs import DOORMULTIKEY_ID
+from hypcli.envs.doormultikey import (DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN, KEY_COLORS,
+                                      STATE_SIZE, Layout, make_layout)
+from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
+from hypcli.envs.render import LayoutRenderer
+from hypcli.progress import progress_bar
+
+RENDER_BATCH = 512
+
+
+@dataclass
+class MiniGridCollectConfig:
+    """Options of one `hyp collect minigrid` run."""
+
+    seeds: list[int] = field(default_factory=lambda: [0])
+    out: Path = Path("datasets/doormultikey-labeled.h5")
+    unlabeled: bool = False
+    random_placements: int = 500
+    rng_seed: int = 0
+    size: int = 8
+    tile_size: int = 10
+    force: bool = False
+
+
+def _state(agent: tuple[int, int], direction: int, carrying: int, door: int,
+           keys: list[tuple[int, int]]) -> list[int]:
+    return [agent[0], agent[1], direction, carrying, door, *(c for k in keys for c in k)]
+
+
+def systematic_states(layout: Layout) -> np.ndarray:
+    """The agent at every accessible cell, facing each direction, at each stage of progress.
+
+    Stages: no key; carrying each key in turn (the door locked); the door unlocked and open
+    while carrying the red key, so both rooms and the doorway are accessible.
+    """
+    starts = list(layout.key_starts)
+    left, right = layout.left_cells(), layout.right_cells()
+    stages: list[tuple[int, int, list[tuple[int, int]]]] = [(-1, DOOR_LOCKED, left)]
+    stages += [(color, DOOR_LOCKED, left) for color in range(len(KEY_COLORS))]
+    stages.append((KEY_COLORS.index("red"), DOOR_OPEN, left + [layout.door] + right))
+    rows = []
+    for carrying, door, cells in stages:
+        keys = [(-1, -1) if i == carrying else pos for i, pos in enumerate(starts)]
+        for cell in cells:
+            if cell in keys:
+                continue
+            rows.extend(_state(cell, d, carrying, door, keys) for d in range(4))
+    return np.array(rows, dtype=np.int16).reshape(-1, STATE_SIZE)
+
+
+def random_states(layout: Layout, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Random agent and key placements, a random carried key and a random door state.
+
+    A locked door keeps the agent and the keys in the left room; a closed or open door lets
+    them be on either side, and an open door lets the agent stand in the doorway.
+    """
+    left, right = layout.left_cells(), layout.right_cells()
+    rows = []
+    for _ in range(count):
+        door = int(rng.choice([DOOR_OPEN, DOOR_CLOSED, DOOR_LOCKED]))
+        floor = left if door == DOOR_LOCKED else left + right
+        carrying = int(rng.integers(-1, len(KEY_COLORS)))
+        on_floor = [c for c in range(len(KEY_COLORS)) if c != carrying]
+        agent = floor[int(rng.integers(len(floor)))]
+        if door == DOOR_OPEN and rng.random() < 1.0 / (len(floor) + 1):
+            agent = layout.door
+        key_cells = [c for c in floor if c not in (agent, layout.goal)]  # keys never lie on the goal
+        picks = rng.choice(len(key_cells), size=len(on_floor), replace=False)
+        keys: list[tuple[int, int]] = [(-1, -1)] * len(KEY_COLORS)
+        for color, pick in zip(on_floor, picks):
+            keys[color] = key_cells[pick]
+        rows.append(_state(agent, int(rng.integers(4)), carrying, door, keys))
+    return np.array(rows, dtype=np.int16).reshape(-1, STATE_SIZE)
+
+
+def collect_minigrid(config: MiniGridCollectConfig, show_progress: bool = True) -> Path:
+    """Collect, label, render and write one DoorMultiKey dataset; returns its path."""
+    if not config.seeds:
+        raise ValueError("at least one seed is needed")
+    per_seed = []
+    for seed in config.seeds:
+        layout = make_layout(seed, config.size)
+        rng = np.random.default_rng([config.rng_seed, seed])
+        states = np.concatenate([systematic_states(layout),
+                                 random_states(layout, config.random_placements, rng)])
+        per_seed.append((layout, states))
+    total = sum(len(s) for _, s in per_seed)
+    observations = np.empty((total, 3, 84, 84), dtype=np.uint8)
+    labels = {name: np.empty(total, dtype=np.int8) for name in MINIGRID_SUBGOALS}
+    all_states = np.empty((total, STATE_SIZE), dtype=np.int16)
+    task_seed = np.empty(total, dtype=np.int32)
+    start = 0
+    with progress_bar(show_progress) as progress:
+        task = progress.add_task("rendering states", total=total)
+        for layout, states in per_seed:
+            renderer = LayoutRenderer(layout, tile_size=config.tile_size, obs_size=84)
+            table = predicate_table(states, layout)
+            end = start + len(states)
+            for name in MINIGRID_SUBGOALS:
+                labels[name][start:end] = table[name]
+            all_states[start:end] = states
+            task_seed[start:end] = layout.task_seed
+            for lo in range(0, len(states), RENDER_BATCH):
+                chunk = states[lo:lo + RENDER_BATCH]
+                observations[start + lo:start + lo + len(chunk)] = renderer.render(chunk)
+                progress.advance(task, len(chunk))
+            start = end
+    state = {
+        "agent_pos": all_states[:, 0:2].copy(),
+        "agent_dir": all_states[:, 2].astype(np.int8),
+        "carrying": all_states[:, 3].astype(np.int8),
+        "door": all_states[:, 4].astype(np.int8),
+        "key_pos": all_states[:, 5:11].reshape(-1, 3, 2).copy(),
+        "task_seed": task_seed,
+    }
+    record = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()}
+    record.pop("force")
+    return write_dataset(config.out, domain="minigrid",
+                         role="unlabeled" if config.unlabeled else "labeled",
+                         env_id=DOORMULTIKEY_ID, seeds=list(config.seeds), config=record,
+                         observations=observations, labels=labels, state=state, force=config.force)
+
+
+def states_from_dataset(state: dict[str, np.ndarray]) -> np.ndarray:
+    """Compact state vectors back from a dataset's per-sample state."""
+    n = len(state["agent_dir"])
+    return np.concatenate([state["agent_pos"], state["agent_dir"][:, None], state["carrying"][:, None],
+                           state["door"][:, None], state["key_pos"].reshape(n, 6)],
+                          axis=1).astype(np.int16)

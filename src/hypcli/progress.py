@@ -1,0 +1,30 @@
+"""One rich progress bar style for every long stage."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+from rich.console import Console
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn, Task,
+                           TextColumn, TimeElapsedColumn, TimeRemainingColumn)
+from rich.text import Text
+
+console = Console(stderr=True)
+
+
+class InfoColumn(ProgressColumn):
+    """Free text a stage updates as it goes, e.g. the current loss terms."""
+
+    def render(self, task: Task) -> Text:
+        return Text(str(task.fields.get("info", "")), style="cyan")
+
+
+@contextlib.contextmanager
+def progress_bar(enabled: bool = True) -> Iterator[Progress]:
+    """A progress bar on stderr; disabled, it still accepts tasks and updates silently."""
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        InfoColumn(), TimeElapsedColumn(), TimeRemainingColumn(),
+                        console=console, disable=not enabled)
+    with progress:
+        yield progress
