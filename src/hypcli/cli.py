@@ -100,7 +100,7 @@ def inspect_cmd(
 def main() -> None:
     """Entry point: problems become one line on stderr and a non-zero exit, never a traceback."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # returns the exit code of an Exit, e.g. 130 on Ctrl-C
     except HypError as exc:
         err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         sys.exit(2)
@@ -117,3 +117,7 @@ def main() -> None:
     except KeyboardInterrupt:
         err.print("interrupted", highlight=False)
         sys.exit(130)
+    if isinstance(code, int) and code:
+        if code == 130:
+            err.print("interrupted", highlight=False)
+        sys.exit(code)

@@ -6,7 +6,9 @@ import contextlib
 import datetime as _dt
 import os
 import platform
+import signal
 import subprocess
+import threading
 from collections.abc import Iterator
 from importlib import metadata
 from pathlib import Path
@@ -52,17 +54,35 @@ def provenance() -> dict[str, object]:
 
 
 @contextlib.contextmanager
+def _deferred_sigint() -> Iterator[list[bool]]:
+    """Hold Ctrl-C while a file is written; C libraries (HDF5) may otherwise swallow it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield [False]
+        return
+    received = [False]
+    previous = signal.signal(signal.SIGINT, lambda *_: received.__setitem__(0, True))
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
 def atomic_path(final: Path) -> Iterator[Path]:
     """Yield a temporary path beside `final`; rename it onto `final` only on success.
 
     An interrupted or failed write removes the temporary file, and a killed process leaves
-    it under a `.tmp-<pid>` name, never under the finished name.
+    it under a `.tmp-<pid>` name, never under the finished name. Ctrl-C during the write is
+    honoured when the write ends: the file is discarded and KeyboardInterrupt raised.
     """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}")
     try:
-        yield tmp
+        with _deferred_sigint() as interrupted:
+            yield tmp
+        if interrupted[0]:
+            raise KeyboardInterrupt
         os.replace(tmp, final)
     finally:
         with contextlib.suppress(FileNotFoundError):

@@ -13,8 +13,8 @@ import numpy as np
 
 from hypcli.data.schema import write_dataset
 from hypcli.envs import DOORMULTIKEY_ID
-from hypcli.envs.doormultikey import (DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN, KEY_COLORS,
-                                      STATE_SIZE, Layout, make_layout)
+from hypcli.envs.doormultikey import (DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, STATE_SIZE, Layout,
+                                      make_layout)
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.progress import progress_bar
@@ -66,25 +66,32 @@ def random_states(layout: Layout, count: int, rng: np.random.Generator) -> np.nd
     """Random agent and key placements, a random carried key and a random door state.
 
     A locked door keeps the agent and the keys in the left room; a closed or open door lets
-    them be on either side, and an open door lets the agent stand in the doorway.
+    them be on either side, and an open door lets the agent stand in the doorway. Keys never
+    lie on the goal (minigrid cannot drop them there). Drawn for all samples at once.
     """
-    left, right = layout.left_cells(), layout.right_cells()
-    rows = []
-    for _ in range(count):
-        door = int(rng.choice([DOOR_OPEN, DOOR_CLOSED, DOOR_LOCKED]))
-        floor = left if door == DOOR_LOCKED else left + right
-        carrying = int(rng.integers(-1, len(KEY_COLORS)))
-        on_floor = [c for c in range(len(KEY_COLORS)) if c != carrying]
-        agent = floor[int(rng.integers(len(floor)))]
-        if door == DOOR_OPEN and rng.random() < 1.0 / (len(floor) + 1):
-            agent = layout.door
-        key_cells = [c for c in floor if c not in (agent, layout.goal)]  # keys never lie on the goal
-        picks = rng.choice(len(key_cells), size=len(on_floor), replace=False)
-        keys: list[tuple[int, int]] = [(-1, -1)] * len(KEY_COLORS)
-        for color, pick in zip(on_floor, picks):
-            keys[color] = key_cells[pick]
-        rows.append(_state(agent, int(rng.integers(4)), carrying, door, keys))
-    return np.array(rows, dtype=np.int16).reshape(-1, STATE_SIZE)
+    cells = np.array(layout.left_cells() + layout.right_cells())
+    in_left = np.arange(len(cells)) < len(layout.left_cells())
+    on_goal = (cells == layout.goal).all(axis=1)
+    door = rng.integers(3, size=count)  # DOOR_OPEN, DOOR_CLOSED, DOOR_LOCKED
+    carrying = rng.integers(-1, len(KEY_COLORS), size=count)
+    allowed = np.where((door == DOOR_LOCKED)[:, None], in_left[None], True)
+    agent_score = np.where(allowed, rng.random((count, len(cells))), -1.0)
+    agent = agent_score.argmax(axis=1)
+    key_allowed = allowed & ~on_goal[None] & (np.arange(len(cells))[None] != agent[:, None])
+    key_score = np.where(key_allowed, rng.random((count, len(cells))), -1.0)
+    key_cells = np.argsort(-key_score, axis=1, kind="stable")[:, :len(KEY_COLORS)]
+    states = np.empty((count, STATE_SIZE), dtype=np.int16)
+    states[:, 0:2] = cells[agent]
+    doorway = (door == DOOR_OPEN) & (rng.random(count) < 1.0 / (allowed.sum(axis=1) + 1))
+    states[doorway, 0:2] = layout.door
+    states[:, 2] = rng.integers(4, size=count)
+    states[:, 3] = carrying
+    states[:, 4] = door
+    for color in range(len(KEY_COLORS)):
+        pos = cells[key_cells[:, color]]
+        pos[carrying == color] = -1
+        states[:, 5 + 2 * color:7 + 2 * color] = pos
+    return states
 
 
 def collect_minigrid(config: MiniGridCollectConfig, show_progress: bool = True) -> Path:

@@ -29,6 +29,7 @@ from hypcli.provenance import atomic_path, provenance
 SCHEMA_VERSION = 1
 OBS_SIDE = 84
 FRAMES_PER_CHUNK = 32
+GZIP_LEVEL = 1  # level 4 is 15% smaller on these frames but writes 2x slower
 ROLES = ("labeled", "unlabeled")
 
 
@@ -61,7 +62,8 @@ DOMAINS: dict[str, DomainSpec] = {
             "room": ((), "int16"),
             "x": ((), "int16"),
             "y": ((), "int16"),
-            "distance": ((), "float32"),
+            "distance": ((), "float32"),  # to the nearest base in the room; inf: no base
+            "status": ((), "uint8"),  # RAM 30: 0x00 standing, 0x3E/0x52 on a ladder, ...
         },
     ),
 }
@@ -140,7 +142,7 @@ def write_dataset(path: Path, *, domain: str, role: str, env_id: str, seeds: lis
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.create_dataset("observations", data=observations,
                          chunks=(max(1, min(n, FRAMES_PER_CHUNK)), *observations.shape[1:]),
-                         compression="gzip", compression_opts=4, shuffle=False)
+                         compression="gzip", compression_opts=GZIP_LEVEL)
         for name in DOMAINS[domain].subgoals:
             f.create_dataset(f"labels/{name}", data=labels[name])
         for name in DOMAINS[domain].state_fields:

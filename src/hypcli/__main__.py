@@ -1,0 +1,5 @@
+"""`python -m hypcli` runs the `hyp` command line."""
+
+from hypcli.cli import main
+
+main()

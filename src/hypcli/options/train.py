@@ -1,0 +1,186 @@
+"""`hyp train-options`: train one option per hypothesis of a classifier run in one task.
+
+Each option learns from the task's start state on its own pseudo-reward for `steps` env
+steps, then is evaluated over `eval_episodes` executions from the start state, recording
+where it stopped, whether the ground-truth predicate of its subgoal held there and how many
+steps it took.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
+from hypcli.envs.render import LayoutRenderer
+from hypcli.errors import HypError
+from hypcli.options.option import DQNConfig, Option
+from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
+from hypcli.progress import progress_bar
+from hypcli.provenance import atomic_path, provenance
+
+N_ACTIONS = 7
+"""MiniGrid's full action set: left, right, forward, pickup, drop, toggle, done."""
+
+
+def load_terminations(classifiers: Path | None, renderer: LayoutRenderer,
+                      subgoals: tuple[str, ...] | None = None) -> tuple[list[Termination], str]:
+    """Terminations from a classifier run (k per subgoal), or ground truth when `classifiers` is None.
+
+    Returns them with the source's method name ('perfect' for ground truth).
+    """
+    if subgoals is not None:
+        missing = [s for s in subgoals if s not in MINIGRID_SUBGOALS]
+        if missing:
+            raise HypError(f"unknown subgoal '{missing[0]}'; known: {', '.join(MINIGRID_SUBGOALS)}")
+    if classifiers is None:
+        return perfect_terminations(renderer.layout, subgoals or MINIGRID_SUBGOALS), "perfect"
+    from hypcli.classifiers import load_classifier_run
+
+    run = load_classifier_run(Path(classifiers))
+    return classifier_terminations(run, renderer, subgoals), str(run.method)
+
+
+def make_options(terminations: list[Termination], dqn: DQNConfig, renderer: LayoutRenderer,
+                 timeout: int) -> list[Option]:
+    return [Option(t, dqn, N_ACTIONS, renderer, timeout) for t in terminations]
+
+
+def save_options(options: list[Option], directory: Path) -> None:
+    """Each option's DQN under `directory/<index>/`, plus `options.json` naming them."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for i, option in enumerate(options):
+        option.save(directory / str(i))
+    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout}
+             for i, o in enumerate(options)]
+    with atomic_path(directory / "options.json") as tmp:
+        tmp.write_text(json.dumps(table, indent=1))
+
+
+def load_options(options: list[Option], directory: Path) -> None:
+    """Load DQN weights saved by `save_options`; the option names must match one to one."""
+    index = Path(directory) / "options.json"
+    if not index.is_file():
+        raise HypError(f"{directory} holds no options (no options.json)")
+    names = [row["name"] for row in json.loads(index.read_text())]
+    if names != [o.name for o in options]:
+        raise HypError(f"the options in {directory} ({', '.join(names)}) do not match "
+                       f"({', '.join(o.name for o in options)})")
+    for i, option in enumerate(options):
+        option.load(Path(directory) / str(i))
+
+
+@dataclass
+class TrainOptionsConfig:
+    """What `hyp train-options` needs. `classifiers=None` trains ground-truth (`perfect`) options."""
+
+    out: Path
+    classifiers: Path | None = None
+    task_seed: int = 3
+    steps: int = 20_000
+    seed: int = 0
+    timeout: int = 50
+    eval_episodes: int = 100
+    eval_epsilon: float = 0.05
+    subgoals: tuple[str, ...] | None = None
+    grid_size: int = 8
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    force: bool = False
+
+
+def train_option(option: Option, env: DoorMultiKeyEnv, steps: int) -> int:
+    """Train from the task's start state for `steps` env steps; returns the executions run."""
+    done, runs = 0, 0
+    while done < steps:
+        env.reset()
+        done += option.execute(env, env.get_state(), learn=True, max_steps=steps - done).steps
+        runs += 1
+    return runs
+
+
+def evaluate_option(option: Option, env: DoorMultiKeyEnv, episodes: int, epsilon: float,
+                    rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """`episodes` executions from the start state, epsilon-greedy (a deterministic greedy
+    policy in a deterministic task would repeat one trajectory)."""
+    rows = []
+    for _ in range(episodes):
+        env.reset()
+        ex = option.execute(env, env.get_state(), learn=False, eval_epsilon=epsilon, rng=rng)
+        truth = bool(predicate_table(ex.state[None], env.layout)[option.termination.subgoal][0])
+        rows.append((ex.state[0], ex.state[1], ex.state[2], ex.fired, truth, ex.steps))
+    arr = np.array(rows, dtype=np.int64).reshape(-1, 6)
+    return {"x": arr[:, 0], "y": arr[:, 1], "dir": arr[:, 2], "fired": arr[:, 3].astype(bool),
+            "truth": arr[:, 4].astype(bool), "steps": arr[:, 5]}
+
+
+def summarize(names: list[str], evals: list[dict[str, np.ndarray]]) -> list[dict[str, Any]]:
+    """Per option: how often the hypothesis fired, how often the truth held, mean steps."""
+    table = []
+    for name, ev in zip(names, evals):
+        fired = ev["fired"]
+        table.append({"option": name, "fired": float(fired.mean()), "truth": float(ev["truth"].mean()),
+                      "truth_when_fired": float(ev["truth"][fired].mean()) if fired.any() else float("nan"),
+                      "mean_steps": float(ev["steps"].mean())})
+    return table
+
+
+def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) -> Path:
+    """Train, evaluate and save every option of a classifier run in task `task_seed`."""
+    out = Path(config.out)
+    if out.exists() and not config.force:
+        raise HypError(f"{out} exists; pass --force to overwrite it")
+    if config.steps < 1 or config.eval_episodes < 1 or config.timeout < 1:
+        raise HypError("steps, eval episodes and timeout must be positive")
+    pfrl = import_pfrl()
+    pfrl.utils.set_random_seed(config.seed)
+    env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size)
+    env.reset(seed=config.task_seed)
+    terminations, method = load_terminations(config.classifiers, env.renderer, config.subgoals)
+    options = make_options(terminations, config.dqn, env.renderer, config.timeout)
+    rng = np.random.default_rng(config.seed)
+    evals = []
+    with progress_bar(show_progress) as bar:
+        task = bar.add_task("train options", total=len(options) * config.steps)
+        for option in options:
+            bar.update(task, info=option.name)
+            torch.manual_seed(config.seed)
+            train_option(option, env, config.steps)
+            evals.append(evaluate_option(option, env, config.eval_episodes, config.eval_epsilon, rng))
+            bar.advance(task, config.steps)
+    names = [o.name for o in options]
+    table = summarize(names, evals)
+    staging = out.with_name(f"{out.name}.tmp-staging")
+    shutil.rmtree(staging, ignore_errors=True)
+    save_options(options, staging / "options")
+    np.savez(staging / "evaluations.npz", option=np.repeat(np.arange(len(options)), config.eval_episodes),
+             **{k: np.concatenate([e[k] for e in evals]) for k in evals[0]})
+    with open(staging / "summary.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    record = {"stage": "train-options", "method": method, "seed": config.seed,
+              "config": _jsonable(asdict(config)), "summary": table, "provenance": provenance()}
+    (staging / "run.json").write_text(json.dumps(record, indent=1))
+    if out.exists():
+        shutil.rmtree(out)
+    staging.rename(out)
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
