@@ -157,9 +157,9 @@ def collect_room(sim: MontezumaSim, room: int, config: MontezumaCollectConfig,
         stats.descents_settled += descent.settled
         if descent.settled and descent.end.room == room:
             for action in [UP] * 4 + [DOWN] * 6:  # a little way up the ladder and back
-                if not _alive(rec.add(sim, room)) and sim.step(action) is not None:
-                    break
                 sim.step(action)
+                if not _alive(rec.add(sim, room)):
+                    break
     anchors = _waited_anchors(sim, room)
     points = _points(sim, room)
     for px, py in points:

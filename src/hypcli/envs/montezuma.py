@@ -15,6 +15,7 @@ RAM addresses are from ../shared/notes/montezuma.md (index = address - 0x80).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import ale_py
@@ -244,11 +245,10 @@ class MontezumaSim:
 
 @dataclass
 class Descent:
-    """One climb down a ladder: the player after every step, and the stacks if recorded."""
+    """One climb down a ladder: the player after placement and after every DOWN step."""
 
     wait: int
     players: list[PlayerState] = field(default_factory=list)
-    observations: list[np.ndarray] = field(default_factory=list)
 
     @property
     def end(self) -> PlayerState:
@@ -262,12 +262,14 @@ class Descent:
 
 
 def climb_down(sim: MontezumaSim, room: int, top: tuple[int, int], *, max_steps: int = 80,
-               waits: tuple[int, ...] = (0, 20, 40, 60), record: bool = False) -> Descent:
+               waits: tuple[int, ...] = (0, 20, 40, 60),
+               on_step: Callable[[MontezumaSim, PlayerState], object] | None = None) -> Descent:
     """Hold DOWN from a ladder top until the player stands still on a floor again.
 
     The player starts from `room`'s anchor, waits `wait` NOOP steps, is placed on the top and
     holds DOWN. Enemies patrol some ladders (the room-4 spider): when the player dies, the
-    climb is retried with the next wait. Returns the first settled climb, else the last one.
+    climb is retried with the next wait. `on_step(sim, player)` is called after every DOWN
+    step (a collector records there). Returns the first settled climb, else the last one.
     """
     anchor = sim.load_room(room)
     descent = Descent(wait=-1)
@@ -282,8 +284,8 @@ def climb_down(sim: MontezumaSim, room: int, top: tuple[int, int], *, max_steps:
             sim.step(DOWN)
             p = sim.player()
             descent.players.append(p)
-            if record:
-                descent.observations.append(sim.observation())
+            if on_step is not None:
+                on_step(sim, p)
             mounted = mounted or p.on_ladder
             if p.dying or (mounted and descent.settled):
                 break
