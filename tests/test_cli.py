@@ -76,6 +76,11 @@ def test_bad_files(tmp_path: Path, small_file: Path) -> None:
         del f["labels/OpenRedDoor"]
         f["labels/OpenRedDoor"] = [0, 1]
     assert_one_line_error(hyp("inspect", str(small_file)), "labels/OpenRedDoor has shape")
+    with h5py.File(small_file, "a") as f:
+        del f["labels/OpenRedDoor"]
+        f["labels/OpenRedDoor"] = f["labels/GoToGoal"][()]
+        f["labels/FlyToMoon"] = f["labels/GoToGoal"][()]
+    assert_one_line_error(hyp("inspect", str(small_file)), "unknown subgoal 'FlyToMoon'")
 
 
 def test_bad_options() -> None:
