@@ -22,9 +22,10 @@ import numpy as np
 from hypcli.data.schema import write_dataset
 from hypcli.envs.ladders import LADDER_BASES, LADDER_ROOMS, LADDER_TOPS, LADDERS, NO_LADDER_ROOMS
 from hypcli.envs.ladders import base_distance, labels as ladder_labels
-from hypcli.envs.montezuma import (DOWN, FIRE, LEFT, LEFTFIRE, MONTEZUMA_ID, NOOP, NUM_ROOMS,
-                                   RIGHT, RIGHTFIRE, STACK, START_LIVES, UP, MontezumaSim,
-                                   PlayerState, check_room, climb_down)
+from hypcli.envs.montezuma import (CLIMB_MAX_STEPS, CLIMB_WAITS, DOWN, FIRE, LEFT, LEFTFIRE,
+                                   MONTEZUMA_ID, NOOP, NUM_ROOMS, RIGHT, RIGHTFIRE, STACK,
+                                   START_LIVES, UP, MontezumaSim, PlayerState, check_room,
+                                   climb_down)
 from hypcli.errors import HypError
 from hypcli.progress import progress_bar
 
@@ -32,6 +33,7 @@ EXPLORE_ACTIONS = np.array([NOOP, UP, DOWN, LEFT, RIGHT, FIRE, LEFTFIRE, RIGHTFI
 PLACEMENT_ACTIONS = np.array([NOOP, NOOP, UP, DOWN, LEFT, RIGHT])
 ANCHOR_WAITS = (0, 15, 30, 45)  # anchors after this many NOOP steps: enemies in other places
 REPEAT_ACTION = 0.75  # exploration keeps its previous action with this probability
+CLIMB_UP_DOWN = (UP,) * 4 + (DOWN,) * 6  # after a descent: a little way up the ladder and back
 
 
 @dataclass
@@ -43,8 +45,8 @@ class MontezumaCollectConfig:
     unlabeled: bool = False
     seed: int = 0
     offset: int = 14  # placements at x offsets -offset..+offset around each base and top
-    placement_steps: int = 3  # random steps recorded after each placement
-    explore_episodes: int = 12  # random walks per room
+    placement_steps: int = 6  # random steps recorded after each placement
+    explore_episodes: int = 16  # random walks per room
     explore_steps: int = 40  # steps per random walk
     force: bool = False
 
@@ -83,10 +85,14 @@ class RoomStats:
 
 
 class _Recorder:
-    """A growing store of (stack, room, x, y, status, standing) for the states kept."""
+    """A store of (stack, room, x, y, status, standing) for the states kept.
 
-    def __init__(self, capacity: int = 1024) -> None:
-        self.observations = np.empty((capacity, STACK, 84, 84), dtype=np.uint8)
+    The stacks go into one array sized for the most states a run can keep (`capacity`):
+    pages that are never written cost no memory, and nothing is copied when it is written.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.stacks = np.empty((capacity, STACK, 84, 84), dtype=np.uint8)
         self.players: list[PlayerState] = []
 
     def __len__(self) -> int:
@@ -96,14 +102,13 @@ class _Recorder:
         """Keep the sim's current state if it is clean; returns the player either way."""
         p = sim.player()
         if sim.stack_valid and p.room == room and not p.dying and p.lives == START_LIVES:
-            n = len(self.players)
-            if n == len(self.observations):
-                grown = np.empty((2 * n, *self.observations.shape[1:]), dtype=np.uint8)
-                grown[:n] = self.observations
-                self.observations = grown
-            sim.observation_into(self.observations[n])
+            sim.observation_into(self.stacks[len(self.players)])
             self.players.append(p)
         return p
+
+    def observations(self) -> np.ndarray:
+        """The kept stacks, (N, 4, 84, 84), a view."""
+        return self.stacks[:len(self)]
 
     def arrays(self) -> dict[str, np.ndarray]:
         ps = self.players
@@ -122,15 +127,16 @@ def _alive(p: PlayerState) -> bool:
 
 def _waited_anchors(sim: MontezumaSim, room: int) -> list:
     """The room's anchor after each of ANCHOR_WAITS idle steps, keeping those where the player lives."""
-    anchor = sim.load_room(room)
-    found = []
+    sim.load_room(room)
+    found, waited = [], 0
     for wait in ANCHOR_WAITS:
-        sim.restore(anchor)
-        for _ in range(wait):
+        for _ in range(wait - waited):
             sim.step(NOOP)
-        if _alive(sim.player()):
-            found.append(sim.clone())
-    return found or [anchor]
+        waited = wait
+        if not _alive(sim.player()):
+            break
+        found.append(sim.clone())
+    return found
 
 
 def _points(sim: MontezumaSim, room: int) -> list[tuple[int, int]]:
@@ -141,6 +147,18 @@ def _points(sim: MontezumaSim, room: int) -> list[tuple[int, int]]:
         p = sim.player()
         points = [(p.x, p.y)]
     return points
+
+
+def max_states(rooms: list[int], config: MontezumaCollectConfig) -> int:
+    """The most states collect_room can keep over `rooms` (each step keeps at most one)."""
+    total = 0
+    for room in rooms:
+        ladders = sum(room in (lad.top_room, lad.base_room) for lad in LADDERS)
+        points = max(1, len(LADDER_BASES.get(room, ())) + len(LADDER_TOPS.get(room, ())))
+        total += ladders * (len(CLIMB_WAITS) * CLIMB_MAX_STEPS + len(CLIMB_UP_DOWN))
+        total += points * (2 * config.offset + 1) * (1 + config.placement_steps)
+        total += config.explore_episodes * (1 + config.explore_steps)
+    return total
 
 
 def collect_room(sim: MontezumaSim, room: int, config: MontezumaCollectConfig,
@@ -156,7 +174,7 @@ def collect_room(sim: MontezumaSim, room: int, config: MontezumaCollectConfig,
         stats.descents += 1
         stats.descents_settled += descent.settled
         if descent.settled and descent.end.room == room:
-            for action in [UP] * 4 + [DOWN] * 6:  # a little way up the ladder and back
+            for action in CLIMB_UP_DOWN:
                 sim.step(action)
                 if not _alive(rec.add(sim, room)):
                     break
@@ -208,7 +226,7 @@ def collect_montezuma(config: MontezumaCollectConfig, show_progress: bool = True
     if Path(config.out).exists() and not config.force:
         raise HypError(f"{config.out} exists; pass --force to overwrite it")
     sim = MontezumaSim(seed=config.seed)
-    rec = _Recorder()
+    rec = _Recorder(max_states(rooms, config))
     per_room: list[RoomStats] = []
     try:
         with progress_bar(show_progress) as progress:
@@ -238,7 +256,7 @@ def collect_montezuma(config: MontezumaCollectConfig, show_progress: bool = True
     path = write_dataset(config.out, domain="montezuma",
                          role="unlabeled" if config.unlabeled else "labeled",
                          env_id=MONTEZUMA_ID, seeds=[config.seed], config=record,
-                         observations=rec.observations[:len(rec)],
+                         observations=rec.observations(),
                          labels={"ClimbDownLadder": positive.astype(np.int8)},
                          state=state, force=config.force)
     return CollectResult(path=path, rooms=per_room)

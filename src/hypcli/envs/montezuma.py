@@ -27,6 +27,7 @@ from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
 from hypcli.errors import HypError
 
 gym.register_envs(ale_py)
+ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)  # no banner on every env
 
 MONTEZUMA_ID = "ALE/MontezumaRevenge-v5"
 FRAME_SKIP = 4
@@ -128,6 +129,7 @@ class MontezumaSim:
         self._screens = (np.empty((210, 160), np.uint8), np.empty((210, 160), np.uint8))
         self._stack = np.empty((STACK, OBS_SIDE, OBS_SIDE), np.uint8)
         self.steps_since_jump = 0
+        self.agent_steps = 0  # all steps taken, for throughput figures
         self._anchors: dict[int, ale_py.ALEState] = {}
         self._fill_stack()
         self.start_state = self.ale.cloneState()
@@ -137,7 +139,7 @@ class MontezumaSim:
 
     def reset(self) -> np.ndarray:
         """Back to the start of the game (room 1), as the wrappers' reset leaves it."""
-        self.ale.restoreState(self.start_state)
+        self.ale.reset_game()
         self._fill_stack()
         return self.observation()
 
@@ -164,6 +166,7 @@ class MontezumaSim:
         self._stack[:-1] = self._stack[1:]
         self._stack[-1] = self._frame()
         self.steps_since_jump += 1
+        self.agent_steps += 1
         return reward
 
     def observation(self) -> np.ndarray:
@@ -186,9 +189,11 @@ class MontezumaSim:
         return self.ale.cloneState()
 
     def restore(self, state: ale_py.ALEState) -> None:
-        """Jump to a saved state; the stack is refilled from the current screen."""
+        """Jump to a saved state. The ALE does not restore the screen, so the stack is zeroed
+        and becomes valid again after STACK steps."""
         self.ale.restoreState(state)
-        self._fill_stack()
+        self._stack.fill(0)
+        self.steps_since_jump = 0
 
     def place(self, x: int, y: int, settle: int = STACK) -> PlayerState:
         """Move the player inside the current room and let `settle` NOOP steps run.
@@ -243,6 +248,30 @@ class MontezumaSim:
         return False
 
 
+def ladder_probe(sim: MontezumaSim) -> bool:
+    """A table-free oracle for "at a ladder base": does pressing UP mount a ladder and rise?
+
+    The state is cloned, UP is pressed for 8 frames and the state is restored, which leaves
+    the stack invalid for STACK steps (probe between recordings). True when the player was
+    standing, ended on a ladder (not a rope) and rose at least 3 px.
+    """
+    before = sim.player()
+    state = sim.clone()
+    for _ in range(2 * FRAME_SKIP):
+        sim.ale.act(UP)
+    after = sim.player()
+    sim.restore(state)
+    return before.standing and after.on_ladder and after.room == before.room and after.y - before.y >= 3
+
+
+def ram_to_pixel(x: float, y: float) -> tuple[float, float]:
+    """Screen (column, row) of the player's feet in a 210x160 frame, from RAM x and y.
+
+    Measured on room 1: the sprite spans columns x-1..x+6 and its bottom row is 327 - y.
+    """
+    return x + 2.5, 327.0 - y
+
+
 @dataclass
 class Descent:
     """One climb down a ladder: the player after placement and after every DOWN step."""
@@ -261,8 +290,12 @@ class Descent:
             self.players[-2].standing and self.players[-1].y == self.players[-2].y
 
 
-def climb_down(sim: MontezumaSim, room: int, top: tuple[int, int], *, max_steps: int = 80,
-               waits: tuple[int, ...] = (0, 20, 40, 60),
+CLIMB_MAX_STEPS = 80
+CLIMB_WAITS = (0, 20, 40, 60)
+
+
+def climb_down(sim: MontezumaSim, room: int, top: tuple[int, int], *,
+               max_steps: int = CLIMB_MAX_STEPS, waits: tuple[int, ...] = CLIMB_WAITS,
                on_step: Callable[[MontezumaSim, PlayerState], object] | None = None) -> Descent:
     """Hold DOWN from a ladder top until the player stands still on a floor again.
 
