@@ -91,7 +91,7 @@ def test_bad_options() -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_interrupted_collection_leaves_no_file(tmp_path: Path, sig: signal.Signals) -> None:
     out = tmp_path / "big.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "hypcli", "collect", "minigrid", "--seeds", "0-40",
+    proc = subprocess.Popen([sys.executable, "-m", "hypcli", "collect", "minigrid", "--seeds", "0-9",
                              "--random-placements", "3000", "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60

@@ -160,6 +160,8 @@ def train_options_cmd(
     subgoals: Annotated[Optional[str], typer.Option(help="Comma-separated subset of subgoals.")] = None,
     epsilon_decay_steps: Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")] = 8_000,
     replay_start_size: Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")] = 1_000,
+    target_update_interval: Annotated[int, typer.Option(
+        min=1, help="DQN target sync interval; a multiple of the update interval 4 (paper: 10 -> 8).")] = 8,
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -175,7 +177,8 @@ def train_options_cmd(
     config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
                                 seed=seed, timeout=timeout, eval_episodes=eval_episodes, subgoals=names,
                                 dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
-                                              replay_start_size=replay_start_size), force=force)
+                                              replay_start_size=replay_start_size,
+                                              target_update_interval=target_update_interval), force=force)
     path = run_train_options(config, show_progress=not quiet)
     import json as _json
 
@@ -207,6 +210,8 @@ def run_agent_cmd(
         min=1, help="Episode step limit (default: the env's, 10 x size^2).")] = None,
     epsilon_decay_steps: Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")] = 8_000,
     replay_start_size: Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")] = 1_000,
+    target_update_interval: Annotated[int, typer.Option(
+        min=1, help="DQN target sync interval; a multiple of the update interval 4 (paper: 10 -> 8).")] = 8,
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out up to --steps.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
@@ -227,7 +232,8 @@ def run_agent_cmd(
                          steps=steps, seed=seed, timeout=timeout, options_dir=options,
                          max_episode_steps=max_episode_steps, resume=resume, force=force,
                          dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
-                                       replay_start_size=replay_start_size))
+                                       replay_start_size=replay_start_size,
+                                       target_update_interval=target_update_interval))
     path = run_agent(config, show_progress=not quiet)
     summary = _json.loads((path / "run.json").read_text())["summary"]
     out.print(f"{method} on task {task_seed}: {summary['episodes']} episodes, final mean reward "
@@ -252,6 +258,186 @@ def plot_cmd(
                   f"+- {row['final_se']:.3f} over {row['runs']} runs")
     for path in paths:
         out.print(f"wrote {path}")
+
+
+@app.command("train-classifiers")
+def train_classifiers_cmd(
+    labeled: Annotated[Optional[list[Path]], typer.Option(
+        help="Labeled dataset(s) from `hyp collect` (repeat the option for several).")] = None,
+    unlabeled: Annotated[Optional[list[Path]], typer.Option(
+        help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
+    subgoal: Annotated[Optional[str], typer.Option(
+        help="A subgoal, a comma-separated list, or 'all'. (default: all)")] = None,
+    method: Annotated[Optional[str], typer.Option(
+        help="cnn, standard, divdis or dbat. (default: divdis)")] = None,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Seed of init and batches. (default: 0)")] = None,
+    out_path: Annotated[Optional[Path], typer.Option(
+        "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
+    preset: Annotated[Optional[str], typer.Option(
+        help="Packaged preset name (minigrid, minigrid-demo, montezuma) or a YAML file. "
+             "(default: the data's domain)")] = None,
+    arch: Annotated[Optional[str], typer.Option(help="nature (the paper's) or small.")] = None,
+    members: Annotated[Optional[int], typer.Option(help="Members per subgoal (k).")] = None,
+    lr: Annotated[Optional[float], typer.Option(help="Adam learning rate.")] = None,
+    diversity_weight: Annotated[Optional[float], typer.Option(
+        help="Weight of the DivDis (or D-BAT) diversity term.")] = None,
+    l2: Annotated[Optional[float], typer.Option(help="L2 regularisation (Adam weight_decay).")] = None,
+    batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
+    unlabeled_batch_size: Annotated[Optional[int], typer.Option(
+        help="Unlabeled samples per step.")] = None,
+    epochs: Annotated[Optional[int], typer.Option(
+        help="Passes over the labeled data (dbat: per member).")] = None,
+    class_weights: Annotated[Optional[str], typer.Option(help="balanced or none.")] = None,
+    threads: Annotated[Optional[int], typer.Option(help="torch threads. (default: torch's)")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue the run in --out from its last epoch checkpoint.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing run in --out.")] = False,
+    print_config: Annotated[bool, typer.Option(
+        "--print-config", help="Print the resolved config as YAML (a preset to copy) and exit.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
+    from hypcli.classifiers.commands import train_command
+
+    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight, l2=l2,
+                     batch_size=batch_size, unlabeled_batch_size=unlabeled_batch_size,
+                     epochs=epochs, class_weights=class_weights, threads=threads)
+    train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,
+                  method=method, seed=seed, out=out_path, preset=preset, overrides=overrides,
+                  resume=resume, force=force, quiet=quiet, print_config=print_config, console=out)
+
+
+@app.command("eval-classifiers")
+def eval_classifiers_cmd(
+    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
+    data: Annotated[list[Path], typer.Option(help="Dataset(s) to evaluate on (repeat for several).")],
+    json_out: Annotated[Optional[Path], typer.Option(
+        "--json", help="JSON output. (default: RUN/eval/<data stems>.json)")] = None,
+    best_by: Annotated[str, typer.Option(
+        help="Metric that picks the best member: accuracy, balanced_accuracy, precision, recall.")]
+        = "accuracy",
+    threshold: Annotated[float, typer.Option(help="Probability above which a member says 'holds'.")]
+        = 0.5,
+) -> None:
+    """Accuracy, balanced accuracy, precision and recall per member, dataset and subgoal."""
+    from hypcli.classifiers.commands import eval_command
+
+    eval_command(run, data, json_out, best_by, threshold, out)
+
+
+@app.command("saliency")
+def saliency_cmd(
+    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
+    data: Annotated[Path, typer.Option(help="Dataset to draw examples from.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the PNGs.")] = Path("saliency"),
+    subgoal: Annotated[Optional[str], typer.Option(
+        help="Subgoal(s), comma-separated, or all. (default: all)")] = None,
+    num: Annotated[int, typer.Option(min=1, help="Examples per subgoal, half positive.")] = 6,
+    indices: Annotated[Optional[str], typer.Option(help="Explicit sample indices, e.g. 0,5,17.")] = None,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the example choice.")] = 0,
+    smooth: Annotated[float, typer.Option(
+        help="Gaussian blur (pixels) of the drawn maps; 0 draws raw gradients.")] = 1.5,
+) -> None:
+    """Input-gradient saliency of every member (red raises, blue lowers p(subgoal holds))."""
+    from hypcli.classifiers.commands import saliency_cmd as run_saliency
+
+    run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
+
+
+@app.command("montezuma-classifier")
+def montezuma_classifier_cmd(
+    scale: Annotated[str, typer.Option(help="demo (~10 min on 2 CPU cores) or paper.")] = "demo",
+    seeds: Annotated[str, typer.Option(help="Classifier seeds: '0', '1,2' or '0-2'.")] = "0-2",
+    out_path: Annotated[Path, typer.Option("--out", help="Run folder (resumed if it exists).")] =
+        Path("runs/montezuma-classifier"),
+    methods: Annotated[str, typer.Option(help="Comma-separated subset of cnn,standard,divdis.")] =
+        "cnn,standard,divdis",
+    rooms: Annotated[Optional[str], typer.Option(
+        help="Labeled rooms in the order they are added (default 1,0,4,3,9,10,11).")] = None,
+    epochs: Annotated[Optional[int], typer.Option(min=1, help="Fixed epochs per cell, overriding "
+                                                              "the scale's.")] = None,
+    threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
+    force: Annotated[bool, typer.Option("--force", help="Discard the run in --out and start over.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Figure 2: add ladder rooms one at a time, retrain cnn/standard/divdis, score on all rooms."""
+    import json as _json
+
+    from rich.table import Table
+
+    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, run_montezuma_classifier
+
+    room_order: tuple[int, ...] | None = None
+    if rooms is not None:
+        try:
+            room_order = tuple(int(r) for r in rooms.split(","))
+        except ValueError:
+            raise HypError(f"cannot read rooms '{rooms}': use e.g. 1,0,4") from None
+    config = MontezumaClassifierConfig(
+        out=out_path, scale=scale, seeds=tuple(parse_seeds(seeds)),
+        methods=tuple(m.strip() for m in methods.split(",") if m.strip()), epochs=epochs,
+        threads=threads, force=force, show_progress=not quiet,
+        **({"rooms": room_order} if room_order is not None else {}))
+    path = run_montezuma_classifier(config)
+    summary = _json.loads((path / "results.json").read_text())["summary"]
+    last = max(e["n_rooms"] for e in summary)
+    table = Table(title="best member, mean +- std over seeds (Figure 2 at 1 and at "
+                        f"{last} rooms)")
+    for col in ("method", "rooms", "balanced acc.", "accuracy", "unseen rooms bal.", "seeds"):
+        table.add_column(col, justify="right")
+    for e in summary:
+        if e["n_rooms"] in (1, last):
+            table.add_row(e["method"], str(e["n_rooms"]), *(
+                f"{e[m + '_mean']:.3f} +- {e[m + '_std']:.3f}" for m in
+                ("best_balanced_accuracy", "best_accuracy", "unseen_best_balanced_accuracy")),
+                str(e["seeds"]))
+    out.print(table)
+    out.print(f"wrote {path / 'results.csv'}, {path / 'figure2.png'}", soft_wrap=True)
+
+
+@app.command("montezuma-policy")
+def montezuma_policy_cmd(
+    scale: Annotated[str, typer.Option(help="demo (~10 min on 2 CPU cores) or paper.")] = "demo",
+    classifiers: Annotated[Path, typer.Option(help="Run folder of `hyp montezuma-classifier`.")] =
+        Path("runs/montezuma-classifier"),
+    out_path: Annotated[Path, typer.Option("--out", help="Run folder (resumed if it exists).")] =
+        Path("runs/montezuma-policy"),
+    seeds: Annotated[Optional[str], typer.Option(help="Classifier seeds: '0', '1,2' or '0-2' "
+                                                      "(default: the scale's).")] = None,
+    methods: Annotated[Optional[str], typer.Option(help="Comma-separated subset of "
+                                                        "cnn,standard,divdis.")] = None,
+    steps: Annotated[Optional[int], typer.Option(min=1, help="DQN steps per option, overriding "
+                                                             "the scale's.")] = None,
+    executions: Annotated[Optional[int], typer.Option(min=1, help="Executions per option.")] = None,
+    threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
+    force: Annotated[bool, typer.Option("--force", help="Discard the run in --out and start over.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Figures 3 and 4: DQN options from every ladder top, terminated by each method's best member."""
+    import json as _json
+
+    from rich.table import Table
+
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_montezuma_policy
+
+    config = MontezumaPolicyConfig(
+        classifiers=classifiers, out=out_path, scale=scale,
+        seeds=tuple(parse_seeds(seeds)) if seeds is not None else None,
+        methods=tuple(m.strip() for m in methods.split(",") if m.strip()) if methods else None,
+        steps=steps, executions=executions, threads=threads, force=force, show_progress=not quiet)
+    path = run_montezuma_policy(config)
+    summary = _json.loads((path / "results.json").read_text())["summary"]
+    table = Table(title="mean distance from termination to the nearest ladder base (Figure 3)")
+    for col in ("method", "rooms", "mean distance", "fired", "in target room", "unscored", "seeds"):
+        table.add_column(col, justify="right")
+    for e in summary:
+        table.add_row(e["method"], str(e["n_rooms"]),
+                      f"{e['mean_distance_mean']:.1f} +- {e['mean_distance_std']:.1f}",
+                      f"{e['fired_fraction']:.2f}", f"{e['in_target_fraction']:.2f}",
+                      str(e["unscored"]), str(e["seeds"]))
+    out.print(table)
+    out.print(f"wrote {path / 'results.csv'}, {path / 'figure3.png'}, {path / 'figure4.png'}",
+              soft_wrap=True)
 
 
 def main() -> None:

@@ -1,0 +1,150 @@
+"""Training configs: packaged YAML presets, user copies of them, and command-line overrides."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from hypcli.classifiers.model import ARCHS
+from hypcli.errors import HypError
+
+METHODS = ("cnn", "standard", "divdis", "dbat")
+"""cnn: one classifier; standard: k members diverse only by initialisation; divdis: k members
+with the DivDis mutual-information term; dbat: k members trained in turn with D-BAT's term."""
+
+CLASS_WEIGHTS = ("balanced", "none")
+
+
+@dataclass
+class ClassifierConfig:
+    """Everything that decides a classifier run; stored resolved in the run's config.yaml."""
+
+    domain: str
+    method: str = "divdis"
+    subgoals: tuple[str, ...] = ()
+    seed: int = 0
+    arch: str = "nature"
+    members: int = 3
+    lr: float = 2e-4
+    diversity_weight: float = 1e-4
+    l2: float = 1e-4
+    batch_size: int = 64
+    unlabeled_batch_size: int = 64
+    epochs: int = 30
+    class_weights: str = "balanced"
+    threads: int | None = None
+    preset: str = ""
+
+    @property
+    def k(self) -> int:
+        """Members per subgoal: 1 for cnn."""
+        return 1 if self.method == "cnn" else self.members
+
+    @property
+    def uses_unlabeled(self) -> bool:
+        return self.method in ("divdis", "dbat")
+
+    def to_dict(self) -> dict[str, Any]:
+        record = asdict(self)
+        record["subgoals"] = list(self.subgoals)
+        return record
+
+    @classmethod
+    def from_dict(cls, record: dict[str, Any]) -> ClassifierConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(record) - known)
+        if unknown:
+            raise HypError(f"unknown config keys: {', '.join(unknown)}")
+        config = cls(**record)
+        config.subgoals = tuple(config.subgoals)
+        return config
+
+    def validate(self) -> ClassifierConfig:
+        """Check every field; raises HypError naming the first bad one."""
+        if self.method not in METHODS:
+            raise HypError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
+        if self.arch not in ARCHS:
+            raise HypError(f"unknown arch '{self.arch}' (known: {', '.join(ARCHS)})")
+        if self.class_weights not in CLASS_WEIGHTS:
+            raise HypError(f"unknown class_weights '{self.class_weights}' "
+                           f"(known: {', '.join(CLASS_WEIGHTS)})")
+        for name in ("members", "batch_size", "unlabeled_batch_size", "epochs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise HypError(f"{name} must be a positive integer, not {value!r}")
+        if self.method in ("standard", "divdis", "dbat") and self.members < 2:
+            raise HypError(f"method {self.method} needs at least 2 members (use cnn for one)")
+        for name in ("lr", "diversity_weight", "l2"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
+                raise HypError(f"{name} must be a non-negative number, not {value!r}")
+            setattr(self, name, float(value))
+        if self.lr <= 0:
+            raise HypError("lr must be positive")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
+            raise HypError(f"threads must be a positive integer, not {self.threads!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise HypError(f"seed must be a non-negative integer, not {self.seed!r}")
+        return self
+
+
+PRESET_KEYS = ("domain", "arch", "members", "lr", "diversity_weight", "l2", "batch_size",
+               "unlabeled_batch_size", "epochs", "class_weights")
+"""What a preset file may set; method, subgoals and seed come from the command line."""
+
+
+def preset_names() -> list[str]:
+    """The packaged presets (src/hypcli/presets/*.yaml), by name."""
+    folder = resources.files("hypcli") / "presets"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def preset_text(name: str) -> str:
+    """The YAML text of a packaged preset or of a preset file."""
+    path = Path(name)
+    if name.endswith((".yaml", ".yml")) or path.is_file():
+        if not path.is_file():
+            raise HypError(f"{name}: no such preset file")
+        return path.read_text()
+    resource = resources.files("hypcli") / "presets" / f"{name}.yaml"
+    if not resource.is_file():
+        raise HypError(f"unknown preset '{name}' (packaged: {', '.join(preset_names())}; "
+                       f"or give a path to a .yaml file)")
+    return resource.read_text()
+
+
+def load_preset(name: str) -> dict[str, Any]:
+    """A preset's settings, checked for unknown keys."""
+    try:
+        values = yaml.safe_load(preset_text(name)) or {}
+    except yaml.YAMLError as exc:
+        raise HypError(f"preset {name}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(values, dict):
+        raise HypError(f"preset {name}: expected a mapping of settings")
+    unknown = sorted(set(values) - set(PRESET_KEYS))
+    if unknown:
+        raise HypError(f"preset {name}: unknown keys {', '.join(unknown)} "
+                       f"(known: {', '.join(PRESET_KEYS)})")
+    return values
+
+
+def resolve_config(domain: str, preset: str | None = None, **overrides: Any) -> ClassifierConfig:
+    """The domain's preset (or `preset`), then every override that is not None, validated.
+
+    A preset that names another domain than the data is an error.
+    """
+    name = preset or domain
+    values = load_preset(name)
+    preset_domain = values.pop("domain", domain)
+    if preset_domain != domain:
+        raise HypError(f"preset {name} is for domain '{preset_domain}' but the data is {domain}")
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    values["domain"] = domain
+    values["preset"] = name
+    if "subgoals" in values:
+        values["subgoals"] = tuple(values["subgoals"])
+    return ClassifierConfig.from_dict(values).validate()

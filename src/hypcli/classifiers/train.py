@@ -1,0 +1,490 @@
+"""`hyp train-classifiers`: subgoal classifiers (one CNN, or an ensemble) from HDF5 datasets.
+
+All subgoals of a run are trained together as one `EnsembleCNN` of n_subgoals x k members.
+Members share no parameters and the loss is a sum of per-subgoal terms, each touching only its
+own members, and Adam is elementwise: so this computes what training each subgoal on its own
+would compute (with the same batches), in one batched pass.
+
+Per step, with a labeled batch x, y and (divdis, dbat) an unlabeled batch u:
+
+    cnn, standard   loss = sum_s mean_j CE_w(member_sj(x), y_s)
+    divdis          loss = sum_s [mean_j CE_w(member_sj(x), y_s) + diversity_weight * MI_s(u)]
+    dbat            members are trained in turn (phase j trains member j of every subgoal):
+                    loss = sum_s [CE_w(member_sj(x), y_s)
+                                  + diversity_weight * mean_{i<j} A(member_sj(u), member_si(u))]
+
+CE_w is cross-entropy on logits with balanced class weights; MI_s is `divdis_mutual_information`
+over subgoal s's members; A is `dbat_disagreement`. Batch order comes from a generator seeded by
+(seed, phase, epoch), so a resumed run draws the same batches as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hypcli.classifiers.config import ClassifierConfig
+from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement,
+                                       divdis_mutual_information, weighted_cross_entropy)
+from hypcli.classifiers.model import EnsembleCNN, member_seed
+from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_FILE, DATA_FILE,
+                                    METRICS_FILE, MODEL_FILE, MODEL_FORMAT, PROVENANCE_FILE,
+                                    RUN_FILE, RUN_FORMAT, RUN_SCHEMA_VERSION, ClassifierRun,
+                                    load_classifier_run, load_torch, member_names, read_config,
+                                    read_run_record, save_torch, sha256, write_json, write_text,
+                                    write_yaml)
+from hypcli.errors import HypError
+from hypcli.progress import progress_bar
+from hypcli.provenance import provenance
+
+
+@dataclass
+class TrainingData:
+    """What training reads: labeled frames and labels, and unlabeled frames (never labels)."""
+
+    observations: np.ndarray                   # (N, C, H, W) uint8
+    labels: np.ndarray                         # (N, S) int8: 1, 0, or -1 unknown
+    subgoals: tuple[str, ...]
+    unlabeled: np.ndarray | None = None        # (U, C, H, W) uint8
+    records: list[dict[str, Any]] = field(default_factory=list)  # the files they came from
+
+    @property
+    def obs_shape(self) -> tuple[int, ...]:
+        return tuple(self.observations.shape[1:])
+
+
+# -- datasets -> TrainingData ----------------------------------------------------------------
+
+def _file_record(ds: Any, used_as: str) -> dict[str, Any]:
+    return {"path": str(ds.path), "absolute_path": str(Path(ds.path).resolve()),
+            "sha256": sha256(Path(ds.path)), "used_as": used_as, "role": ds.role,
+            "domain": ds.domain, "dataset_id": ds.dataset_id, "seeds": list(ds.seeds),
+            "num_samples": len(ds), "obs_shape": list(ds.observations.shape[1:])}
+
+
+def parse_subgoals(text: str | Sequence[str], domain: str) -> tuple[str, ...]:
+    """'all', one subgoal, or a comma-separated list -> subgoals of `domain`, in domain order."""
+    from hypcli.data.schema import DOMAINS
+
+    known = DOMAINS[domain].subgoals
+    names = [s.strip() for s in (text.split(",") if isinstance(text, str) else text) if s.strip()]
+    if not names:
+        raise HypError("no subgoal given: use a name, a comma-separated list or 'all'")
+    if names == ["all"]:
+        return tuple(known)
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise HypError(f"unknown subgoal '{bad[0]}' for domain {domain} (known: {', '.join(known)}, "
+                       f"or all)")
+    return tuple(s for s in known if s in names)
+
+
+def load_training_data(labeled: Sequence[Path], unlabeled: Sequence[Path], subgoal: str,
+                       method: str) -> tuple[str, TrainingData]:
+    """Open and check the input files; returns (domain, TrainingData).
+
+    Each problem is a one-line HypError: a labeled file whose role is 'unlabeled', files of
+    different domains or observation shapes, an unknown subgoal, a subgoal without positives or
+    negatives in the labeled data, or a diversity method without unlabeled data. Of unlabeled
+    files only the frames are kept: their labels are never read by training.
+    """
+    from hypcli.data.schema import open_dataset
+
+    if not labeled:
+        raise HypError("no labeled data: pass --labeled FILE (one or more)")
+    if method in ("divdis", "dbat") and not unlabeled:
+        raise HypError(f"method {method} needs unlabeled data: pass --unlabeled FILE")
+    lab = [open_dataset(p) for p in labeled]
+    for ds in lab:
+        if ds.role != "labeled":
+            raise HypError(f"{ds.path} is an unlabeled file (role '{ds.role}'): its labels are for "
+                           f"evaluation only; pass it with --unlabeled or to eval-classifiers")
+    unl = [open_dataset(p) for p in unlabeled] if method in ("divdis", "dbat") else []
+    first = lab[0]
+    for ds, kind in [(d, "labeled") for d in lab[1:]] + [(d, "unlabeled") for d in unl]:
+        if ds.observations.shape[1:] != first.observations.shape[1:]:
+            raise HypError(f"observation shapes differ: {first.path} has "
+                           f"{tuple(first.observations.shape[1:])}, {kind} file {ds.path} has "
+                           f"{tuple(ds.observations.shape[1:])}")
+        if ds.domain != first.domain:
+            raise HypError(f"domains differ: {first.path} is {first.domain}, {ds.path} is {ds.domain}")
+    domain = first.domain
+    subgoals = parse_subgoals(subgoal, domain)
+    labels = np.stack([np.concatenate([ds.labels[s] for ds in lab]) for s in subgoals], axis=1)
+    names = ", ".join(str(ds.path) for ds in lab)
+    for i, s in enumerate(subgoals):
+        pos, neg = int((labels[:, i] == 1).sum()), int((labels[:, i] == 0).sum())
+        if pos == 0 or neg == 0:
+            which = "positive" if pos == 0 else "negative"
+            raise HypError(f"the labeled data ({names}) has no {which} examples of {s} "
+                           f"({pos} positive, {neg} negative): a classifier cannot be trained "
+                           f"for it; choose other subgoals with --subgoal")
+    observations = np.concatenate([ds.observations for ds in lab]) if len(lab) > 1 \
+        else first.observations
+    unlabeled_obs = (np.concatenate([ds.observations for ds in unl]) if len(unl) > 1
+                     else unl[0].observations) if unl else None
+    records = [_file_record(ds, "labeled") for ds in lab] + [_file_record(ds, "unlabeled")
+                                                             for ds in unl]
+    for ds in unl:  # nothing below may see them
+        ds.labels.clear()
+    return domain, TrainingData(np.ascontiguousarray(observations), labels.astype(np.int8),
+                                subgoals, None if unlabeled_obs is None else
+                                np.ascontiguousarray(unlabeled_obs), records)
+
+
+# -- the training loop ----------------------------------------------------------------------
+
+EpochCallback = Callable[[int, int, dict[str, Any]], None]
+"""Called after each epoch's checkpoint as (phase, epoch, metrics row)."""
+
+
+def _tensorboard(folder: Path) -> Any:
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is optional
+        return None
+    return SummaryWriter(str(folder / "metrics.tb"))
+
+
+def _metrics_csv(rows: list[dict[str, Any]]) -> str:
+    columns: list[str] = []
+    for row in rows:
+        columns += [c for c in row if c not in columns]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({c: (f"{v:.6g}" if isinstance(v, float) else v) for c, v in row.items()})
+    return buf.getvalue()
+
+
+def _model_record(model: EnsembleCNN, names: list[str]) -> dict[str, Any]:
+    return {"format": MODEL_FORMAT, "schema_version": RUN_SCHEMA_VERSION, "arch": model.arch_name,
+            "obs_shape": list(model.obs_shape), "members": model.members, "member_names": names,
+            "state_dict": model.state_dict()}
+
+
+def make_adam(params: Any, config: ClassifierConfig) -> torch.optim.Adam:
+    """Adam with L2 regularisation as weight_decay; the fused kernel (on CPU since torch 2.4)
+    where this torch has it, else the default implementation."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=config.lr, weight_decay=config.l2, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(params, lr=config.lr, weight_decay=config.l2)
+
+
+class Trainer:
+    """One run: builds the ensemble, steps through phases and epochs, checkpoints each epoch."""
+
+    def __init__(self, config: ClassifierConfig, data: TrainingData) -> None:
+        self.config, self.data = config, data
+        self.subgoals = data.subgoals
+        self.S, self.k = len(self.subgoals), config.k
+        self.names = member_names(self.subgoals, self.k)
+        self.seeds = [member_seed(config.seed, s, j) for s in self.subgoals for j in range(self.k)]
+        self.model = EnsembleCNN(config.arch, data.obs_shape, self.S * self.k, self.seeds)
+        self.obs = torch.from_numpy(data.observations)
+        self.labels = torch.from_numpy(data.labels.astype(np.int64))
+        self.unlabeled = None if data.unlabeled is None or not config.uses_unlabeled \
+            else torch.from_numpy(data.unlabeled)
+        weights = balanced_class_weights(data.labels) if config.class_weights == "balanced" \
+            else np.ones((self.S, 2), dtype=np.float32)
+        self.class_weights = torch.from_numpy(weights)
+        self.phases = self.k if config.method == "dbat" else 1
+        self.steps_per_epoch = -(-len(self.obs) // config.batch_size)
+        # progress: which phase, how many epochs of it are done, the trainee of a dbat phase
+        self.phase, self.epoch = 0, 0
+        self.rows: list[dict[str, Any]] = []
+        self.seconds = 0.0
+        self.trainee: EnsembleCNN | None = None
+        self.optimizer: torch.optim.Adam | None = None
+
+    # members trained in a phase, as indices into the full ensemble
+    def phase_members(self, phase: int) -> list[int]:
+        if self.config.method != "dbat":
+            return list(range(self.S * self.k))
+        return [s * self.k + phase for s in range(self.S)]
+
+    def _start_phase(self) -> None:
+        if self.config.method == "dbat":
+            idx = self.phase_members(self.phase)
+            self.trainee = EnsembleCNN(self.config.arch, self.data.obs_shape, len(idx),
+                                       [self.seeds[i] for i in idx])
+            self.trainee.arch_name = self.config.arch
+        else:
+            self.trainee = self.model
+        self.optimizer = make_adam(self.trainee.parameters(), self.config)
+
+    def state(self) -> dict[str, Any]:
+        return {"format": CHECKPOINT_FORMAT, "schema_version": RUN_SCHEMA_VERSION,
+                "phase": self.phase, "epoch": self.epoch, "seconds": self.seconds,
+                "model": self.model.state_dict(),
+                "trainee": None if self.trainee is None or self.trainee is self.model
+                else self.trainee.state_dict(),
+                "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
+                "rows": self.rows, "member_names": self.names}
+
+    def load_state(self, obj: dict[str, Any], where: Path) -> None:
+        if obj.get("member_names") != self.names:
+            raise HypError(f"{where}: the checkpoint does not belong to this run (member names "
+                           f"differ)")
+        try:
+            self._load_state(obj)
+        except (KeyError, RuntimeError, TypeError, ValueError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+            raise HypError(f"{where}: the checkpoint does not load ({first[:160]})") from None
+
+    def _load_state(self, obj: dict[str, Any]) -> None:
+        self.model.load_state_dict(obj["model"])
+        self.phase, self.epoch = int(obj["phase"]), int(obj["epoch"])
+        self.seconds, self.rows = float(obj["seconds"]), list(obj["rows"])
+        self.trainee, self.optimizer = None, None
+        if obj["optimizer"] is not None:
+            self._start_phase()
+            if obj["trainee"] is not None:
+                assert self.trainee is not None
+                self.trainee.load_state_dict(obj["trainee"])
+            assert self.optimizer is not None
+            self.optimizer.load_state_dict(obj["optimizer"])
+
+    @property
+    def done(self) -> bool:
+        if self.config.method == "dbat":
+            return self.phase >= self.phases
+        return self.epoch >= self.config.epochs
+
+    @property
+    def total_steps(self) -> int:
+        return self.phases * self.config.epochs * self.steps_per_epoch
+
+    @property
+    def steps_done(self) -> int:
+        return (self.phase * self.config.epochs + self.epoch) * self.steps_per_epoch
+
+    def _batches(self) -> tuple[np.ndarray, np.ndarray | None]:
+        cfg = self.config
+        rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, self.phase, self.epoch]))
+        order = rng.permutation(len(self.obs))
+        if self.unlabeled is None:
+            return order, None
+        need = self.steps_per_epoch * cfg.unlabeled_batch_size
+        u = len(self.unlabeled)
+        uorder = np.concatenate([rng.permutation(u) for _ in range(-(-need // u))])[:need]
+        return order, uorder.reshape(self.steps_per_epoch, cfg.unlabeled_batch_size)
+
+    def run_epoch(self, on_step: Callable[[str], None]) -> dict[str, Any]:
+        """One pass over the labeled data for the current phase; returns the metrics row."""
+        if self.trainee is None:
+            self._start_phase()
+        assert self.trainee is not None and self.optimizer is not None
+        cfg, S = self.config, self.S
+        dbat = cfg.method == "dbat"
+        k_train = 1 if dbat else self.k
+        members = self.phase_members(self.phase)
+        member_subgoal = torch.tensor([i // self.k for i in members])
+        member_weights = self.class_weights[member_subgoal]
+        previous = None
+        if dbat and self.phase > 0:
+            previous = self.model.select([s * self.k + j for s in range(S)
+                                          for j in range(self.phase)]).eval()
+        use_unlabeled = self.unlabeled is not None and (cfg.method == "divdis" or previous is not None)
+        order, uorder = self._batches()
+        self.trainee.train()
+        sums = {"loss": 0.0, "ce": np.zeros(S), "div": np.zeros(S)}
+        correct, seen = np.zeros(len(members)), np.zeros(len(members))
+        start = time.perf_counter()
+        for step in range(self.steps_per_epoch):
+            idx = torch.from_numpy(order[step * cfg.batch_size:(step + 1) * cfg.batch_size])
+            x, y = self.obs[idx], self.labels[idx][:, member_subgoal]
+            n = len(x)
+            if use_unlabeled:
+                assert uorder is not None and self.unlabeled is not None
+                u = self.unlabeled[torch.from_numpy(uorder[step])]
+                out = self.trainee(torch.cat([x, u]))
+                logits, ulogits = out[:n], out[n:]
+            else:
+                logits, ulogits = self.trainee(x), None
+            ce = weighted_cross_entropy(logits, y, member_weights).view(S, k_train).mean(1)
+            div = torch.zeros(S)
+            if ulogits is not None and cfg.method == "divdis":
+                probs = ulogits.softmax(-1).view(len(ulogits), S, self.k, 2).transpose(0, 1)
+                div = divdis_mutual_information(probs)
+            elif ulogits is not None and previous is not None:
+                with torch.no_grad():
+                    old = previous(u).softmax(-1)[..., 1].view(len(u), S, self.phase)
+                div = dbat_disagreement(ulogits.softmax(-1)[..., 1], old)
+            loss = ce.sum() + cfg.diversity_weight * div.sum()
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            with torch.no_grad():
+                known = y >= 0
+                correct += ((logits.argmax(-1) == y) & known).sum(0).numpy()
+                seen += known.sum(0).numpy()
+            sums["loss"] += loss.item()
+            sums["ce"] += ce.detach().numpy()
+            sums["div"] += div.detach().numpy()
+            on_step(f"loss {loss.item():.4f} ce {ce.mean().item():.4f} div {div.mean().item():.4g}")
+        self.seconds += time.perf_counter() - start
+        steps = self.steps_per_epoch
+        row: dict[str, Any] = {"phase": self.phase, "epoch": self.epoch + 1,
+                               "step": self.steps_done + steps, "seconds": round(self.seconds, 3),
+                               "loss": sums["loss"] / steps, "ce": float(sums["ce"].mean() / steps),
+                               "div": float(sums["div"].mean() / steps)}
+        for s, name in enumerate(self.subgoals):
+            row[f"ce/{name}"] = float(sums["ce"][s] / steps)
+            row[f"div/{name}"] = float(sums["div"][s] / steps)
+        for i, m in enumerate(members):
+            row[f"train_acc/{self.names[m]}"] = float(correct[i] / max(seen[i], 1))
+        self.rows.append(row)
+        self.epoch += 1
+        if dbat and self.epoch >= cfg.epochs:  # this member is trained: freeze it, start the next
+            self.model.assign(members, self.trainee)
+            self.phase, self.epoch = self.phase + 1, 0
+            self.trainee, self.optimizer = None, None
+        return row
+
+
+# -- the run folder ---------------------------------------------------------------------------
+
+def _prepare_folder(out: Path, config: ClassifierConfig, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise HypError(f"{out} is a file; --out names a folder for the run")
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise HypError(f"{out} exists and is not empty; pass --resume to continue the run "
+                           f"there or --force to replace it")
+        try:
+            read_run_record(out)
+        except HypError:
+            raise HypError(f"{out} is not a classifier run; --force only replaces classifier "
+                           f"runs, choose another --out") from None
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _run_record(config: ClassifierConfig, data: TrainingData, status: str,
+                trainer: Trainer | None = None) -> dict[str, Any]:
+    record: dict[str, Any] = {
+        "format": RUN_FORMAT, "schema_version": RUN_SCHEMA_VERSION, "status": status,
+        "domain": config.domain, "method": config.method, "subgoals": list(data.subgoals),
+        "k": config.k, "arch": config.arch, "obs_shape": list(data.obs_shape),
+        "seed": config.seed, "epochs": config.epochs,
+    }
+    if trainer is not None:
+        record["train_seconds"] = round(trainer.seconds, 3)
+        record["torch_threads"] = torch.get_num_threads()
+        if trainer.rows:
+            last = trainer.rows[-1]
+            record["final_metrics"] = {k: v for k, v in last.items()
+                                       if k.startswith(("ce/", "div/", "train_acc/"))}
+    return record
+
+
+RESUMABLE_CHANGES = ("epochs", "threads", "preset")  # preset: only its values matter
+
+
+def check_resume_config(recorded: ClassifierConfig, wanted: ClassifierConfig | None) -> ClassifierConfig:
+    """The config to resume with: the recorded one, with a larger `epochs` or other `threads`
+    where asked for; any other difference is an error."""
+    if wanted is None:
+        return recorded
+    a, b = recorded.to_dict(), wanted.to_dict()
+    diff = [k for k in a if a[k] != b[k] and k not in RESUMABLE_CHANGES]
+    if diff:
+        raise HypError(f"--resume: {diff[0]} is {b[diff[0]]!r} but the run was started with "
+                       f"{a[diff[0]]!r}; drop the option or start a new run")
+    if wanted.epochs != recorded.epochs and recorded.method == "dbat":
+        raise HypError("--resume: dbat runs cannot change --epochs (members train in turn)")
+    if wanted.epochs < recorded.epochs:
+        raise HypError(f"--resume: --epochs {wanted.epochs} is fewer than the run's {recorded.epochs}")
+    recorded.epochs, recorded.threads = wanted.epochs, wanted.threads
+    return recorded.validate()
+
+
+def check_resume_data(out: Path, data: TrainingData) -> None:
+    """The files given to a resumed run must be the ones it started with (by content)."""
+    import json
+
+    try:
+        recorded = json.loads((out / DATA_FILE).read_text()).get("datasets", [])
+    except (OSError, ValueError):
+        raise HypError(f"{out}: missing or unreadable {DATA_FILE}") from None
+    have = sorted((r["used_as"], r["sha256"]) for r in recorded)
+    now = sorted((r["used_as"], r["sha256"]) for r in data.records)
+    if have != now:
+        raise HypError(f"--resume: the datasets differ from those the run in {out} started with "
+                       f"(compare {out / DATA_FILE})")
+
+
+def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *,
+                      resume: bool = False, force: bool = False, show_progress: bool = True,
+                      callback: EpochCallback | None = None) -> ClassifierRun:
+    """Train (or, with `resume`, continue) a run in folder `out` and return it, loaded.
+
+    `config.subgoals` is set from `data`. With `resume`, `out` must hold a run started with
+    the same config and data; it continues from its last epoch checkpoint, and the result is
+    identical to an uninterrupted run's.
+    """
+    out = Path(out)
+    config.subgoals = tuple(data.subgoals)
+    config.validate()
+    if resume:
+        record = read_run_record(out)
+        config = check_resume_config(read_config(out), config)
+        if data.records:
+            check_resume_data(out, data)
+        if record.get("status") == "complete" and not (out / CHECKPOINT_FILE).is_file():
+            raise HypError(f"{out}: the run is complete and has no checkpoint to continue from")
+    else:
+        _prepare_folder(out, config, force)
+        write_yaml(out / CONFIG_FILE, config.to_dict())
+        write_json(out / DATA_FILE, {"datasets": data.records})
+        write_json(out / PROVENANCE_FILE, provenance())
+        write_json(out / RUN_FILE, _run_record(config, data, "training"))
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    trainer = Trainer(config, data)
+    if resume and (out / CHECKPOINT_FILE).is_file():
+        checkpoint = out / CHECKPOINT_FILE
+        trainer.load_state(load_torch(checkpoint, CHECKPOINT_FORMAT), checkpoint)
+        write_yaml(out / CONFIG_FILE, config.to_dict())
+        write_json(out / RUN_FILE, _run_record(config, data, "training", trainer))
+    writer = _tensorboard(out)
+    try:
+        with progress_bar(show_progress) as progress:
+            task = progress.add_task(f"{config.method} x{config.k} {len(data.subgoals)} subgoal(s)",
+                                     total=trainer.total_steps, completed=trainer.steps_done)
+
+            def on_step(info: str) -> None:
+                progress.update(task, advance=1, info=f"p{trainer.phase} e{trainer.epoch + 1} {info}"
+                                if trainer.phases > 1 else f"e{trainer.epoch + 1} {info}")
+
+            while not trainer.done:
+                phase = trainer.phase
+                row = trainer.run_epoch(on_step)
+                save_torch(out / CHECKPOINT_FILE, trainer.state())
+                write_text(out / METRICS_FILE, _metrics_csv(trainer.rows))
+                if writer is not None:
+                    for key, value in row.items():
+                        if isinstance(value, float):
+                            writer.add_scalar(key, value, row["step"])
+                    writer.flush()
+                if callback is not None:
+                    callback(phase, int(row["epoch"]), row)
+    finally:
+        if writer is not None:
+            writer.close()
+    save_torch(out / MODEL_FILE, _model_record(trainer.model, trainer.names))
+    write_json(out / RUN_FILE, _run_record(config, data, "complete", trainer))
+    return load_classifier_run(out)

@@ -1,0 +1,600 @@
+"""The paper's classifier experiment on Montezuma's Revenge (Algorithm 2, Figure 2).
+
+Labeled rooms are added one at a time, in `ROOM_ORDER` (room 1, then down the left of the
+pyramid: 0, 4, 3, 9, 10, 11; the nested first room set of each size in the paper authors'
+`rooms_combinations`, see hypcli.envs.ladders). After each addition cnn, standard and divdis
+are retrained from scratch on the labeled states of the rooms added so far; divdis also sees
+unlabeled states from every room not in the training set. Each run is then scored on a
+separately collected labeled set of ALL ladder rooms, including those not trained on, and the
+best member's accuracy and balanced accuracy are recorded per method, seed and room count.
+
+Three datasets are collected once per run folder (and reused): `data/train.h5` (the rooms of
+the order, collection seed 0), `data/eval.h5` (every ladder room, seed 1: other placements and
+walks) and `data/unlabeled.h5` (all 24 rooms, seed 2; its labels are never read for training).
+
+Run folder:
+
+    experiment.json          format marker, settings, provenance
+    data/*.h5                the three datasets
+    classifiers/<cell>/      one classifier run per cell (`hyp train-classifiers` layout; the
+                             resume checkpoint is removed once the cell is scored)
+    cells/<cell>.json        one finished cell: its scores (a cell is never redone)
+    results.csv, results.json   every cell of the requested grid, plus mean and std over seeds
+    figure2.png              best-member accuracy against the number of training rooms
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import json
+import math
+import shutil
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma, max_states
+from hypcli.data.schema import SubgoalDataset, open_dataset
+from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, ROOM_ORDER
+from hypcli.envs.montezuma import NUM_ROOMS, check_room
+from hypcli.errors import HypError
+from hypcli.progress import console, progress_bar
+from hypcli.provenance import atomic_path, provenance
+
+EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
+EXPERIMENT_VERSION = 1
+SUBGOAL = "ClimbDownLadder"
+EXPERIMENT_METHODS = ("cnn", "standard", "divdis")
+TRAIN_SEED, EVAL_SEED, UNLABELED_SEED = 0, 1, 2  # collection seeds of the three datasets
+THRESHOLD = 0.5  # a member says "at a ladder base" when its probability exceeds this
+COLLECT_RATE = 900.0  # states/s of `collect_montezuma` on a 2-core machine, for the estimate
+
+
+@dataclass(frozen=True)
+class Collection:
+    """How densely `hyp collect montezuma` samples each room (see MontezumaCollectConfig)."""
+
+    offset: int = 14
+    placement_steps: int = 6
+    explore_episodes: int = 16
+    explore_steps: int = 40
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Everything a scale fixes: network, training length and the density of the datasets.
+
+    Training length is `epochs` passes over the labeled data or, with `steps`, about that many
+    gradient steps per cell (ceil(steps / steps per epoch) epochs), so every room count gets
+    the same number of updates. Learning rate 5e-4, diversity weight 3e-4, L2 5e-4, 6 members
+    and batch size 64 always come from the Montezuma preset (the paper's values).
+    """
+
+    arch: str
+    epochs: int | None
+    steps: int | None
+    train: Collection
+    eval: Collection
+    unlabeled: Collection
+
+    def cell_epochs(self, train_states: int, batch_size: int) -> int:
+        if self.epochs is not None:
+            return self.epochs
+        assert self.steps is not None
+        return max(1, -(-self.steps // -(-train_states // batch_size)))
+
+
+SCALES: dict[str, Scale] = {
+    # The paper's networks (Nature-DQN CNN), the preset's 30 epochs, the full collection.
+    "paper": Scale(arch="nature", epochs=30, steps=None, train=Collection(), eval=Collection(),
+                   unlabeled=Collection()),
+    # ~10 minutes on 2 shared CPU cores: the small CNN, 60 gradient steps per cell (about 9
+    # epochs of one room, 3 of seven), and sparser data in every room.
+    "demo": Scale(arch="small", epochs=None, steps=60,
+                  train=Collection(offset=6, placement_steps=3, explore_episodes=4, explore_steps=25),
+                  eval=Collection(offset=6, placement_steps=2, explore_episodes=3, explore_steps=20),
+                  unlabeled=Collection(offset=4, placement_steps=2, explore_episodes=4,
+                                       explore_steps=20)),
+}
+
+
+@dataclass
+class MontezumaClassifierConfig:
+    """One classifier experiment: a scale, the seeds and methods, the room order, a folder.
+
+    `epochs`, `arch` and `members` override the scale / preset (the tests use them to stay
+    tiny); `threads` is torch's thread count for training and scoring.
+    """
+
+    out: Path = Path("runs/montezuma-classifier")
+    scale: str = "demo"
+    seeds: tuple[int, ...] = (0, 1, 2)
+    methods: tuple[str, ...] = EXPERIMENT_METHODS
+    rooms: tuple[int, ...] = ROOM_ORDER
+    epochs: int | None = None
+    arch: str | None = None
+    members: int | None = None
+    threads: int = 1
+    force: bool = False
+    show_progress: bool = True
+
+    def resolved_scale(self) -> Scale:
+        if self.scale not in SCALES:
+            raise HypError(f"unknown scale '{self.scale}' (known: {', '.join(SCALES)})")
+        scale = SCALES[self.scale]
+        if self.epochs is not None:
+            scale = replace(scale, epochs=self.epochs, steps=None)
+        return replace(scale, arch=self.arch or scale.arch)
+
+
+def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig:
+    """Validate every field; bad input raises a one-line HypError."""
+    config.resolved_scale()
+    rooms = tuple(check_room(r) for r in config.rooms)
+    if not rooms:
+        raise HypError("no rooms given")
+    for room in rooms:
+        if room not in LADDER_ROOMS:
+            raise HypError(f"room {room} has no ladder, so it cannot give labeled ClimbDownLadder "
+                           f"data (ladder rooms: {', '.join(map(str, LADDER_ROOMS))})")
+    if len(set(rooms)) != len(rooms):
+        raise HypError(f"room order {','.join(map(str, rooms))} names a room twice")
+    if rooms[0] not in BASE_ROOMS:
+        raise HypError(f"the first room ({rooms[0]}) has no ladder base, so one room gives no "
+                       f"positives; start with one of {', '.join(map(str, BASE_ROOMS))}")
+    if not config.methods:
+        raise HypError("no methods given")
+    for method in config.methods:
+        if method not in EXPERIMENT_METHODS:
+            raise HypError(f"unknown method '{method}' for this experiment "
+                           f"(known: {', '.join(EXPERIMENT_METHODS)})")
+    if not config.seeds or any(not isinstance(s, int) or s < 0 for s in config.seeds):
+        raise HypError("seeds must be non-negative integers")
+    for name in ("epochs", "members"):
+        value = getattr(config, name)
+        if value is not None and (not isinstance(value, int) or value < 1):
+            raise HypError(f"{name} must be a positive integer, not {value!r}")
+    if config.members == 1 and set(config.methods) - {"cnn"}:
+        raise HypError("ensembles need at least 2 members")
+    if config.threads < 1:
+        raise HypError("threads must be a positive integer")
+    config.rooms = rooms
+    config.seeds = tuple(dict.fromkeys(config.seeds))
+    config.methods = tuple(m for m in EXPERIMENT_METHODS if m in config.methods)
+    return config
+
+
+def settings(config: MontezumaClassifierConfig) -> dict[str, Any]:
+    """What decides every cell's result; a run folder serves only one set of settings.
+
+    Seeds, methods and threads may change between invocations on the same folder.
+    """
+    scale = config.resolved_scale()
+    classifier = _classifier_config(config, "divdis", 0, 1).to_dict()
+    for key in ("method", "seed", "subgoals", "threads", "epochs"):
+        classifier.pop(key)
+    return {"scale": config.scale, "rooms": list(config.rooms), "eval_rooms": list(LADDER_ROOMS),
+            "classifier": classifier, "epochs": scale.epochs, "steps": scale.steps,
+            "threshold": THRESHOLD,
+            "collection": {"train": {**asdict(scale.train), "seed": TRAIN_SEED},
+                           "eval": {**asdict(scale.eval), "seed": EVAL_SEED},
+                           "unlabeled": {**asdict(scale.unlabeled), "seed": UNLABELED_SEED}}}
+
+
+def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int,
+                       epochs: int) -> Any:
+    """The Montezuma preset with this experiment's method, seed, arch, epochs and members."""
+    from hypcli.classifiers import resolve_config
+
+    return resolve_config("montezuma", method=method, seed=seed, arch=config.resolved_scale().arch,
+                          epochs=epochs, members=config.members, threads=config.threads,
+                          subgoals=(SUBGOAL,))
+
+
+# -- the run folder -------------------------------------------------------------------------
+
+def _write_json(path: Path, record: Any) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+
+def _prepare_folder(config: MontezumaClassifierConfig) -> None:
+    """Create the folder, or check that it holds this experiment with the same settings."""
+    out = Path(config.out)
+    record_path = out / "experiment.json"
+    if out.exists() and any(out.iterdir()):
+        try:
+            record = json.loads(record_path.read_text())
+            if record.get("format") != EXPERIMENT_FORMAT:
+                raise ValueError
+        except (OSError, ValueError, AttributeError):
+            raise HypError(f"{out} exists and is not a Montezuma classifier experiment; choose "
+                           f"another --out") from None
+        if record.get("version") != EXPERIMENT_VERSION:
+            raise HypError(f"{out}: experiment version {record.get('version')}, this hypcli "
+                           f"writes version {EXPERIMENT_VERSION}; choose another --out")
+        if config.force:
+            shutil.rmtree(out)
+        elif record.get("settings") != settings(config):
+            old, new = _flatten(record.get("settings", {})), _flatten(settings(config))
+            key = next(k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k))
+            raise HypError(f"{out} holds a run with {key} = {old.get(key)!r}, this one has "
+                           f"{new.get(key)!r}; pass --force to start over or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    if not record_path.is_file():
+        _write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
+                                  "settings": settings(config), "provenance": provenance()})
+
+
+def _flatten(record: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in record.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+# -- data -----------------------------------------------------------------------------------
+
+def _datasets(config: MontezumaClassifierConfig) -> dict[str, tuple[list[int], bool, Collection, int]]:
+    """name -> (rooms, unlabeled, density, collection seed) of the three datasets."""
+    scale = config.resolved_scale()
+    return {"train": (list(config.rooms), False, scale.train, TRAIN_SEED),
+            "eval": (list(LADDER_ROOMS), False, scale.eval, EVAL_SEED),
+            "unlabeled": (list(range(NUM_ROOMS)), True, scale.unlabeled, UNLABELED_SEED)}
+
+
+def _collect_config(path: Path, rooms: list[int], unlabeled: bool, density: Collection,
+                    seed: int) -> MontezumaCollectConfig:
+    return MontezumaCollectConfig(rooms=rooms, out=path, unlabeled=unlabeled, seed=seed,
+                                  **asdict(density))
+
+
+def collect_data(config: MontezumaClassifierConfig,
+                 load_observations: bool = True) -> dict[str, SubgoalDataset]:
+    """The three datasets of the run folder, collected where missing, checked where present."""
+    folder = Path(config.out) / "data"
+    found: dict[str, SubgoalDataset] = {}
+    for name, (rooms, unlabeled, density, seed) in _datasets(config).items():
+        path = folder / f"{name}.h5"
+        wanted = _collect_config(path, rooms, unlabeled, density, seed)
+        if not path.is_file():
+            collect_montezuma(wanted, show_progress=config.show_progress)
+        ds = open_dataset(path, load_observations=load_observations)
+        recorded = json.loads(ds.attrs.get("collection_config", "{}"))
+        for key in ("rooms", "unlabeled", "seed", *asdict(density)):
+            if recorded.get(key) != getattr(wanted, key):
+                raise HypError(f"{path} was collected with {key} = {recorded.get(key)!r}, this run "
+                               f"needs {getattr(wanted, key)!r}; delete the file or pass --force")
+        if ds.domain != "montezuma":
+            raise HypError(f"{path} is a {ds.domain} dataset, expected montezuma")
+        found[name] = ds
+    return found
+
+
+@functools.lru_cache(maxsize=8)
+def _sha256(path: str, _mtime_ns: int) -> str:
+    from hypcli.classifiers.run import sha256
+
+    return sha256(Path(path))
+
+
+def _subset_record(ds: SubgoalDataset, rooms: list[int], used_as: str, count: int) -> dict[str, Any]:
+    """data.json's record of a room subset of one dataset file."""
+    path = Path(ds.path).resolve()
+    return {"path": str(ds.path), "absolute_path": str(path),
+            "sha256": _sha256(str(path), path.stat().st_mtime_ns), "used_as": used_as, "role": ds.role,
+            "domain": ds.domain, "dataset_id": ds.dataset_id, "seeds": list(ds.seeds),
+            "rooms": rooms, "num_samples": count, "obs_shape": list(ds.observations.shape[1:])}
+
+
+def training_data(data: dict[str, SubgoalDataset], rooms: list[int], method: str) -> Any:
+    """The labeled states of `rooms`, and (divdis) the unlabeled states of every other room."""
+    from hypcli.classifiers import TrainingData
+
+    train = data["train"]
+    pick = np.isin(train.state["room"], rooms)
+    labels = train.labels[SUBGOAL][pick]
+    if not (labels == 1).any() or not (labels == 0).any():
+        raise HypError(f"rooms {','.join(map(str, rooms))} gave {int((labels == 1).sum())} positive "
+                       f"and {int((labels == 0).sum())} negative states: cannot train on them")
+    records = [_subset_record(train, rooms, "labeled", int(pick.sum()))]
+    unlabeled = None
+    if method == "divdis":
+        unl = data["unlabeled"]
+        others = sorted(set(range(NUM_ROOMS)) - set(rooms))
+        upick = np.isin(unl.state["room"], others)
+        unlabeled = np.ascontiguousarray(unl.observations[upick])
+        records.append(_subset_record(unl, others, "unlabeled", int(upick.sum())))
+    return TrainingData(np.ascontiguousarray(train.observations[pick]),
+                        labels[:, None].astype(np.int8), (SUBGOAL,), unlabeled, records)
+
+
+# -- scoring --------------------------------------------------------------------------------
+
+def member_scores(prob: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per member (columns of `prob`, (N, k)): accuracy and balanced accuracy at THRESHOLD.
+
+    Balanced accuracy is the mean of the true-positive and true-negative rates (chance: 0.5);
+    with one class absent it is the rate of the class present.
+    """
+    said = prob > THRESHOLD
+    truth = truth.astype(bool)[:, None]
+    accuracy = (said == truth).mean(0)
+    rates = [((said == c) & (truth == c)).sum(0) / n for c, n in
+             ((True, truth.sum()), (False, (~truth).sum())) if n]
+    return accuracy, np.mean(rates, axis=0)
+
+
+def score_run(run: Any, eval_data: SubgoalDataset, train_rooms: list[int]) -> dict[str, Any]:
+    """Score every member of a ClimbDownLadder classifier run on `eval_data`.
+
+    The best member is the one of highest balanced accuracy on all ladder rooms (its plain
+    accuracy is reported too, and so is the highest plain accuracy of any member). A run for
+    another domain, or without ClimbDownLadder, is a one-line HypError.
+    """
+    if run.domain != "montezuma":
+        raise HypError(f"{run.path}: a classifier run for domain {run.domain}, this experiment "
+                       f"needs montezuma ({SUBGOAL})")
+    prob = run.predict(eval_data.observations, SUBGOAL)
+    truth = eval_data.labels[SUBGOAL] == 1
+    room = eval_data.state["room"]
+    accuracy, balanced = member_scores(prob, truth)
+    best = int(np.argmax(balanced))
+    unseen = ~np.isin(room, train_rooms)
+    unseen_acc, unseen_bal = member_scores(prob[unseen], truth[unseen]) if unseen.any() \
+        else (np.full(prob.shape[1], np.nan), np.full(prob.shape[1], np.nan))
+    per_room = {}
+    for r in np.unique(room):
+        here = room == r
+        per_room[str(int(r))] = float(((prob[here, best] > THRESHOLD) == truth[here]).mean())
+    return {"best_member": best, "best_balanced_accuracy": float(balanced[best]),
+            "best_member_accuracy": float(accuracy[best]),
+            "best_accuracy": float(accuracy.max()), "best_accuracy_member": int(np.argmax(accuracy)),
+            "mean_member_balanced_accuracy": float(balanced.mean()),
+            "unseen_best_balanced_accuracy": float(unseen_bal[best]),
+            "unseen_max_balanced_accuracy": float(np.nanmax(unseen_bal)) if unseen.any() else math.nan,
+            "member_accuracy": [float(a) for a in accuracy],
+            "member_balanced_accuracy": [float(b) for b in balanced],
+            "member_unseen_balanced_accuracy": [float(b) for b in unseen_bal],
+            "best_member_room_accuracy": per_room,
+            "eval_states": int(len(truth)), "eval_positives": int(truth.sum()),
+            "eval_unseen_states": int(unseen.sum())}
+
+
+# -- cells ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Cell:
+    """One training run: a method and seed on the first `n_rooms` rooms of the order."""
+
+    method: str
+    seed: int
+    n_rooms: int
+    rooms: tuple[int, ...]
+
+    @property
+    def key(self) -> str:
+        return f"n{self.n_rooms}-{self.method}-s{self.seed}"
+
+
+def grid(config: MontezumaClassifierConfig) -> list[Cell]:
+    """Every cell, room count outermost (so a partial run has whole room counts first)."""
+    return [Cell(method, seed, n, tuple(config.rooms[:n]))
+            for n in range(1, len(config.rooms) + 1) for seed in config.seeds
+            for method in config.methods]
+
+
+def _read_cell(path: Path, cell: Cell) -> dict[str, Any] | None:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if row.get("key") != cell.key or row.get("rooms") != list(cell.rooms):
+        return None
+    return row
+
+
+@dataclass
+class Estimate:
+    """Seconds per training step and per epoch (checkpoint and setup), per method, and per
+    scored frame, measured on this machine just before the run."""
+
+    step: dict[str, float] = field(default_factory=dict)
+    epoch: dict[str, float] = field(default_factory=dict)
+    frame: dict[str, float] = field(default_factory=dict)
+
+    def cell_seconds(self, method: str, epochs: int, steps: int, eval_frames: int) -> float:
+        return epochs * (steps * self.step[method] + self.epoch[method]) \
+            + eval_frames * self.frame[method]
+
+
+def calibrate(config: MontezumaClassifierConfig, data: dict[str, SubgoalDataset]) -> Estimate:
+    """Time two 3-step epochs per method on this machine's current load."""
+    from hypcli.classifiers import TrainingData, train_classifiers
+
+    est = Estimate()
+    train, unl = data["train"], data["unlabeled"]
+    batch = _classifier_config(config, "cnn", 0, 2).batch_size
+    n = min(len(train), 3 * batch)
+    order = np.argsort(train.labels[SUBGOAL] != 1, kind="stable")[:n]  # positives first
+    with tempfile.TemporaryDirectory(prefix="hyp-calibrate-") as tmp:
+        for method in config.methods:
+            cfg = _classifier_config(config, method, 0, 2)
+            sample = TrainingData(train.observations[order], train.labels[SUBGOAL][order][:, None],
+                                  (SUBGOAL,), unl.observations[:cfg.unlabeled_batch_size]
+                                  if method == "divdis" else None)
+            start = time.perf_counter()
+            run = train_classifiers(cfg, sample, Path(tmp) / method, show_progress=False)
+            total = time.perf_counter() - start
+            steps = 2 * -(-n // cfg.batch_size)
+            loop = float(run.record["train_seconds"])
+            est.step[method] = loop / steps
+            est.epoch[method] = max(total - loop, 0.0) / 2
+            frames = train.observations[:256]
+            start = time.perf_counter()
+            run.predict(frames, SUBGOAL)
+            est.frame[method] = (time.perf_counter() - start) / len(frames)
+    return est
+
+
+def _format_seconds(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"
+
+
+def _train_cell(config: MontezumaClassifierConfig, cell: Cell, epochs: int,
+                data: dict[str, SubgoalDataset], folder: Path, on_epoch: Any) -> Any:
+    """Train (or continue, or reopen) the cell's classifier run in `folder`."""
+    from hypcli.classifiers import load_classifier_run, train_classifiers
+    from hypcli.classifiers.run import CHECKPOINT_FILE, read_run_record
+
+    status = None
+    if folder.exists():
+        try:
+            status = read_run_record(folder).get("status")
+        except HypError:
+            status = None
+    if status == "complete":
+        run = load_classifier_run(folder)
+        if run.domain == "montezuma" and run.method != cell.method:
+            raise HypError(f"{folder}: a {run.method} classifier run where cell {cell.key} expects "
+                           f"{cell.method}; delete the folder to retrain it")
+        return run
+    cfg = _classifier_config(config, cell.method, cell.seed, epochs)
+    resume = status == "training" and (folder / CHECKPOINT_FILE).is_file()
+    run = train_classifiers(cfg, training_data(data, list(cell.rooms), cell.method), folder,
+                            resume=resume, force=not resume, show_progress=False,
+                            callback=lambda _phase, _epoch, _row: on_epoch())
+    checkpoint = folder / CHECKPOINT_FILE  # only for resuming; the model stays
+    checkpoint.unlink(missing_ok=True)
+    if checkpoint.parent.is_dir() and not any(checkpoint.parent.iterdir()):
+        checkpoint.parent.rmdir()
+    return run
+
+
+def _cell_row(cell: Cell, run: Any, data: dict[str, SubgoalDataset], epochs: int,
+              steps_per_epoch: int, folder: str) -> dict[str, Any]:
+    """A finished cell's record: what it trained on and how it scored."""
+    pick = np.isin(data["train"].state["room"], cell.rooms)
+    return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
+            "rooms": list(cell.rooms), "added_room": cell.rooms[-1], "k": run.k,
+            "epochs": epochs, "steps": epochs * steps_per_epoch, "train_states": int(pick.sum()),
+            "train_positives": int((data["train"].labels[SUBGOAL][pick] == 1).sum()),
+            "classifier_run": folder, "train_seconds": float(run.record.get("train_seconds", 0.0)),
+            "torch_threads": torch.get_num_threads(),
+            **score_run(run, data["eval"], list(cell.rooms))}
+
+
+def run_montezuma_classifier(config: MontezumaClassifierConfig) -> Path:
+    """Run (or continue) the classifier experiment; returns the run folder.
+
+    Finished cells are kept and skipped, so an interrupted run continues where it stopped
+    and more seeds can be added later. Results and Figure 2 are rewritten at the end.
+    """
+    from hypcli.experiments.plots_montezuma import figure2
+
+    config = check_config(config)
+    torch.set_num_threads(config.threads)
+    out = Path(config.out)
+    _prepare_folder(config)
+    missing = [name for name in _datasets(config) if not (out / "data" / f"{name}.h5").is_file()]
+    if missing:
+        states = sum(max_states(rooms, _collect_config(out, rooms, unl, density, seed))
+                     for name, (rooms, unl, density, seed) in _datasets(config).items()
+                     if name in missing)
+        console.print(f"collecting {', '.join(missing)} data: at most {states} states, "
+                      f"about {_format_seconds(states / COLLECT_RATE)}")
+    cells = grid(config)
+    pending = [c for c in cells if _read_cell(out / "cells" / f"{c.key}.json", c) is None]
+    data = collect_data(config, load_observations=bool(pending))
+    scale = config.resolved_scale()
+    batch = _classifier_config(config, "cnn", 0, 1).batch_size
+    room = data["train"].state["room"]
+    if pending:
+        est = calibrate(config, data)
+        plan = {}
+        for c in pending:
+            states = int(np.isin(room, c.rooms).sum())
+            plan[c.key] = (-(-states // batch), scale.cell_epochs(states, batch))
+        seconds = sum(est.cell_seconds(c.method, plan[c.key][1], plan[c.key][0], len(data["eval"]))
+                      for c in pending)
+        console.print(f"{len(pending)} of {len(cells)} cells to train ({len(cells) - len(pending)} "
+                      f"done): estimated {_format_seconds(seconds)} at {config.threads} torch "
+                      f"thread(s)")
+        with progress_bar(config.show_progress) as progress:
+            overall = progress.add_task("montezuma classifiers", total=len(pending))
+            epoch_task = progress.add_task("epochs", total=1)
+            for cell in pending:
+                steps, epochs = plan[cell.key]
+                progress.update(overall, info=f"{cell.method} seed {cell.seed}, "
+                                              f"{cell.n_rooms} room(s)")
+                progress.reset(epoch_task, total=epochs)
+                folder = out / "classifiers" / cell.key
+                start = time.perf_counter()
+                run = _train_cell(config, cell, epochs, data, folder,
+                                  lambda: progress.update(epoch_task, advance=1))
+                row = _cell_row(cell, run, data, epochs, steps, str(folder.relative_to(out)))
+                row["cell_seconds"] = round(time.perf_counter() - start, 3)
+                _write_json(out / "cells" / f"{cell.key}.json", row)
+                progress.update(overall, advance=1)
+    rows = [_read_cell(out / "cells" / f"{c.key}.json", c) for c in cells]
+    write_results(config, [r for r in rows if r is not None])
+    figure2(out / "results.json", out / "figure2.png")
+    return out
+
+
+# -- results --------------------------------------------------------------------------------
+
+CSV_COLUMNS = ("method", "seed", "n_rooms", "added_room", "rooms", "k", "epochs", "steps",
+               "train_states", "train_positives", "best_member", "best_balanced_accuracy", "best_member_accuracy",
+               "best_accuracy", "best_accuracy_member", "mean_member_balanced_accuracy",
+               "unseen_best_balanced_accuracy", "unseen_max_balanced_accuracy", "eval_states",
+               "eval_positives", "eval_unseen_states", "train_seconds", "torch_threads",
+               "classifier_run")
+SUMMARY_METRICS = ("best_balanced_accuracy", "best_accuracy", "unseen_best_balanced_accuracy")
+
+
+def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean and (population) std over seeds per method and room count."""
+    summary = []
+    for method in EXPERIMENT_METHODS:
+        for n in sorted({r["n_rooms"] for r in rows if r["method"] == method}):
+            group = [r for r in rows if r["method"] == method and r["n_rooms"] == n]
+            entry: dict[str, Any] = {"method": method, "n_rooms": n, "seeds": len(group),
+                                     "added_room": group[0]["added_room"]}
+            for metric in SUMMARY_METRICS:
+                values = np.array([r[metric] for r in group], dtype=float)
+                entry[f"{metric}_mean"] = float(np.mean(values))
+                entry[f"{metric}_std"] = float(np.std(values))
+            summary.append(entry)
+    return summary
+
+
+def write_results(config: MontezumaClassifierConfig, rows: list[dict[str, Any]]) -> None:
+    """results.csv (one row per cell) and results.json (cells, summary, settings, provenance)."""
+    out = Path(config.out)
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({**row, "rooms": " ".join(map(str, row["rooms"]))})
+    with atomic_path(out / "results.csv") as tmp:
+        tmp.write_text(text.getvalue())
+    eval_file = open_dataset(out / "data" / "eval.h5", load_observations=False)
+    negatives = float((eval_file.labels[SUBGOAL] == 0).mean())
+    _write_json(out / "results.json", {
+        "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
+        "seeds": list(config.seeds), "methods": list(config.methods),
+        "settings": settings(config), "majority_accuracy": negatives,
+        "cells": rows, "summary": summarize(rows), "provenance": provenance()})

@@ -1,0 +1,194 @@
+"""Figure 2 of the paper from `hyp montezuma-classifier` results, Figures 3 and 4 from
+`hyp montezuma-policy` results.
+
+Best-member accuracy against the number of training rooms, mean ± std over seeds, one line per
+method, with the one-room point marked. Left: balanced accuracy (chance is 0.5 whatever the
+class balance); right: plain accuracy, beside the always-negative classifier's accuracy (the
+evaluation data is mostly negatives, so plain accuracy near that line is chance level).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hypcli.errors import HypError  # noqa: E402
+from hypcli.provenance import atomic_path  # noqa: E402
+
+STYLE = {"divdis": ("tab:blue", "o"), "standard": ("tab:orange", "s"), "cnn": ("tab:gray", "^")}
+LABEL = {"divdis": "DivDis ensemble (best member)", "standard": "standard ensemble (best member)",
+         "cnn": "single CNN"}
+
+
+def read_results(path: Path) -> dict[str, Any]:
+    """results.json of a classifier experiment, checked enough to plot."""
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        raise HypError(f"{path}: missing or not valid JSON") from None
+    if not isinstance(record, dict) or record.get("format") != "hypcli.experiments.montezuma_classifier":
+        raise HypError(f"{path}: not the results of `hyp montezuma-classifier`")
+    if not record.get("summary"):
+        raise HypError(f"{path}: no finished cells to plot")
+    return record
+
+
+def figure2(results: Path, out: Path) -> Path:
+    """Draw Figure 2 to the PNG `out` and return its path."""
+    record = read_results(results)
+    summary = record["summary"]
+    rooms = record["settings"]["rooms"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    panels = (("best_balanced_accuracy", "best-member balanced accuracy", 0.5, "chance"),
+              ("best_accuracy", "best-member accuracy", float(record["majority_accuracy"]),
+               "always negative"))
+    for ax, (metric, ylabel, chance, chance_label) in zip(axes, panels):
+        lows, highs = [chance], [chance]
+        for method in ("cnn", "standard", "divdis"):
+            points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
+            if not points:
+                continue
+            x = np.array([e["n_rooms"] for e in points])
+            mean = np.array([e[f"{metric}_mean"] for e in points])
+            std = np.array([e[f"{metric}_std"] for e in points])
+            lows.append(float((mean - std).min()))
+            highs.append(float((mean + std).max()))
+            colour, marker = STYLE[method]
+            ax.plot(x, mean, color=colour, marker=marker, label=f"{LABEL[method]}")
+            ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.18, linewidth=0)
+            if x[0] == 1:
+                ax.plot([1], [mean[0]], marker=marker, markersize=13, markerfacecolor="none",
+                        markeredgecolor=colour, markeredgewidth=2)
+        low, high = min(lows), max(highs)
+        pad = max(0.02, (0.2 - (high - low)) / 2)  # show at least 0.2 of the axis
+        ax.set_ylim(max(0.0, low - pad), min(1.0, high + pad))
+        ax.axhline(chance, color="black", linestyle=":", linewidth=1)
+        ax.annotate(chance_label, xy=(1.0, chance), xycoords=("axes fraction", "data"),
+                    xytext=(-4, 3), textcoords="offset points", ha="right", fontsize=8)
+        ax.axvline(1, color="tab:red", linestyle="--", linewidth=0.8, alpha=0.6)
+        ax.annotate("one room", xy=(1, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(4, -12), textcoords="offset points", color="tab:red", fontsize=8)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("training rooms (room added)")
+        ax.set_xticks(range(1, len(rooms) + 1))
+        ax.set_xticklabels([f"{i + 1}\n(+{r})" for i, r in enumerate(rooms)], fontsize=8)
+        ax.grid(alpha=0.3)
+    seeds = max(e["seeds"] for e in summary)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.suptitle(f"ClimbDownLadder, evaluated on all {len(record['settings']['eval_rooms'])} "
+                 f"ladder rooms ({record['settings']['scale']} scale, mean ± std over "
+                 f"{seeds} seed(s))", fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    return out
+
+
+def read_policy_results(path: Path) -> dict[str, Any]:
+    """results.json of a policy experiment, checked enough to plot."""
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        raise HypError(f"{path}: missing or not valid JSON") from None
+    if not isinstance(record, dict) or record.get("format") != "hypcli.experiments.montezuma_policy":
+        raise HypError(f"{path}: not the results of `hyp montezuma-policy`")
+    if not record.get("summary"):
+        raise HypError(f"{path}: no finished cells to plot")
+    return record
+
+
+def figure3(results: Path, out: Path) -> Path:
+    """Figure 3: mean Manhattan distance from each termination to the nearest true ladder base,
+    against the number of training rooms (mean ± std over seeds), one line per method."""
+    record = read_policy_results(results)
+    summary = record["summary"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for method in ("cnn", "standard", "divdis"):
+        points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
+        if not points:
+            continue
+        x = np.array([e["n_rooms"] for e in points])
+        mean = np.array([e["mean_distance_mean"] for e in points])
+        std = np.array([e["mean_distance_std"] for e in points])
+        colour, marker = STYLE[method]
+        ax.plot(x, mean, color=colour, marker=marker, label=LABEL[method])
+        ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.18, linewidth=0)
+    ax.set_xlabel("training rooms")
+    ax.set_ylabel("mean distance to nearest ladder base (px)")
+    ax.set_xticks(sorted({e["n_rooms"] for e in summary}))
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    seeds = max(e["seeds"] for e in summary)
+    settings = record["settings"]
+    ax.set_title(f"ClimbDownLadder options, {settings['executions']} executions each, "
+                 f"{len(settings['ladders'])} ladder top(s)\n({settings['scale']} scale, "
+                 f"{settings['steps']} steps per option, mean ± std over {seeds} seed(s))", fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    return out
+
+
+def figure4(results: Path, out: Path, room: int, n_rooms: int | None = None, sim: Any = None) -> Path:
+    """Figure 4: where the options whose target is `room` stopped, on the room's image, one
+    panel per method, for `n_rooms` training rooms (default: the most of the run). True ladder
+    bases are marked; executions that stopped in another room are counted in the title."""
+    from hypcli.envs.ladders import LADDER_BASES
+    from hypcli.envs.montezuma import ram_to_pixel, room_background
+
+    record = read_policy_results(results)
+    cells = [c for c in record["cells"] if c["target_room"] == room]
+    if not cells:
+        raise HypError(f"{results}: no option targets room {room}, so Figure 4 has nothing to show")
+    n_rooms = n_rooms if n_rooms is not None else max(c["n_rooms"] for c in cells)
+    cells = [c for c in cells if c["n_rooms"] == n_rooms]
+    background = room_background(room, sim)
+    methods = [m for m in ("cnn", "standard", "divdis") if any(c["method"] == m for c in cells)]
+    fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 4.6), squeeze=False)
+    for ax, method in zip(axes[0], methods):
+        stops = [e for c in cells if c["method"] == method for e in c["executions"]]
+        here = [e for e in stops if e["room"] == room]
+        ax.imshow(background)
+        if here:
+            px = np.array([ram_to_pixel(e["x"], e["y"]) for e in here])
+            fired = np.array([e["fired"] for e in here])
+            colour, marker = STYLE[method]
+            ax.scatter(px[fired, 0], px[fired, 1], s=28, color=colour, marker=marker,
+                       edgecolors="white", linewidths=0.6, alpha=0.8, label="member fired")
+            ax.scatter(px[~fired, 0], px[~fired, 1], s=28, facecolors="none", edgecolors=colour,
+                       marker=marker, linewidths=1.0, label="timeout / life lost")
+        for bx, by in LADDER_BASES.get(room, ()):
+            cx, cy = ram_to_pixel(bx, by)
+            ax.scatter([cx], [cy], s=160, marker="x", color="lime", linewidths=2.5, label="true base")
+        distances = np.array([e["distance"] for e in stops], dtype=float)
+        finite = distances[np.isfinite(distances)]
+        mean = f"{finite.mean():.1f}" if len(finite) else "n/a"
+        ax.set_title(f"{LABEL[method]}\n{len(here)}/{len(stops)} stops in room {room}, mean "
+                     f"distance {mean}", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle(f"Option terminations in room {room} (never trained on: "
+                 f"{all(not c['target_seen'] for c in cells)}), {n_rooms} training room(s)",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    return out
