@@ -5,8 +5,10 @@ PY := $(VENV)/bin/python
 HYP := $(VENV)/bin/hyp
 STAMP := $(VENV)/.installed
 DATA := datasets
+SCALE ?= demo
+JOBS ?= 2
 
-.PHONY: install test demo bench clean
+.PHONY: install test demo minigrid montezuma-classifier montezuma-policy bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,15 +23,61 @@ install: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/pytest tests
 
-# The DoorMultiKey demo pipeline.
-demo: $(STAMP)
-	$(HYP) collect minigrid --seeds 0 --out $(DATA)/doormultikey-labeled.h5 --force
-	$(HYP) collect minigrid --seeds 1,2 --unlabeled --out $(DATA)/doormultikey-unlabeled.h5 --force
-	$(HYP) collect minigrid --seeds 3-9 --unlabeled --out $(DATA)/doormultikey-test.h5 --force
-	$(HYP) inspect $(DATA)/doormultikey-labeled.h5 --montage figures/doormultikey-montage.png
+# --- DoorMultiKey (MiniGrid) -------------------------------------------------------------
+# demo: 1 seed, held-out tasks 3 and 4, 25k env steps per agent run, small CNN classifiers,
+#       $(JOBS) runs at a time.
+# paper: 10 seeds one after another (seed s runs on held-out task 3 + s mod 7), the paper's
+#        classifier preset (Nature CNN) and 200k env steps per agent run, one run at a time.
+ifeq ($(SCALE),paper)
+MG_SEEDS := 0 1 2 3 4 5 6 7 8 9
+MG_STEPS := 200000
+MG_PRESET := minigrid
+MG_JOBS := 1
+else
+MG_SEEDS := 0 1
+MG_STEPS := 25000
+MG_PRESET := minigrid-demo
+MG_JOBS := $(JOBS)
+endif
+MG_RUNS := runs/minigrid-$(SCALE)
+# measured: ~265 agent env steps/s per single-thread process on a 2-core x86_64 machine
+MG_RATE := 265
 
+minigrid: $(STAMP)
+	@n=$$(echo $(MG_SEEDS) | wc -w); steps=$$((n * 6 * $(MG_STEPS))); \
+	  echo "minigrid SCALE=$(SCALE): $$n seeds x 6 methods x $(MG_STEPS) steps = $$steps agent steps;" \
+	       "estimated $$((steps / $(MG_RATE) / $(MG_JOBS) / 60 + n * 3)) min on a 2-core machine"
+	$(HYP) collect minigrid --seeds 0 --out $(DATA)/doormultikey-labeled.h5 --force --quiet
+	$(HYP) collect minigrid --seeds 1,2 --unlabeled --out $(DATA)/doormultikey-unlabeled.h5 --force --quiet
+	$(HYP) collect minigrid --seeds 3-9 --unlabeled --out $(DATA)/doormultikey-test.h5 --force --quiet
+	$(HYP) inspect $(DATA)/doormultikey-labeled.h5 --montage figures/doormultikey-montage.png
+	for s in $(MG_SEEDS); do for m in cnn standard divdis; do \
+	  echo "$(HYP) train-classifiers --labeled $(DATA)/doormultikey-labeled.h5" \
+	       "--unlabeled $(DATA)/doormultikey-unlabeled.h5 --subgoal all --method $$m --preset $(MG_PRESET)" \
+	       "--seed $$s --threads 1 --out $(MG_RUNS)/classifiers/$$m-s$$s --force --quiet"; \
+	done; done | xargs -P $(MG_JOBS) -I{} sh -c {}
+	$(HYP) eval-classifiers $(MG_RUNS)/classifiers/divdis-s0 --data $(DATA)/doormultikey-test.h5
+	$(HYP) saliency $(MG_RUNS)/classifiers/divdis-s0 --data $(DATA)/doormultikey-test.h5 --out figures/saliency
+	for s in $(MG_SEEDS); do t=$$((3 + s % 7)); for m in perfect flat-dqn flat-ppo cnn standard divdis; do \
+	  case $$m in cnn|standard|divdis) c="--classifiers $(MG_RUNS)/classifiers/$$m-s$$s";; *) c="";; esac; \
+	  echo "$(HYP) run-agent --method $$m $$c --task-seed $$t --steps $(MG_STEPS) --seed $$s" \
+	       "--out $(MG_RUNS)/agent/$$m-t$$t-s$$s --force --quiet"; \
+	done; done | xargs -P $(MG_JOBS) -I{} sh -c {}
+	$(HYP) plot $(MG_RUNS)/agent --out figures/minigrid-$(SCALE)
+
+demo: minigrid
+
+# --- Montezuma's Revenge -----------------------------------------------------------------
+montezuma-classifier: $(STAMP)
+	$(HYP) montezuma-classifier --scale $(SCALE) --seeds 0-2 --out runs/montezuma-classifier-$(SCALE)
+
+montezuma-policy: montezuma-classifier
+	$(HYP) montezuma-policy --scale $(SCALE) --classifiers runs/montezuma-classifier-$(SCALE) \
+	  --out runs/montezuma-policy-$(SCALE)
+
+# --- Benchmarks ----------------------------------------------------------------------------
 bench: $(STAMP)
-	$(PY) benchmarks/bench_collect.py
+	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) runs build src/*.egg-info

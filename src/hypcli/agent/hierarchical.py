@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -25,7 +26,7 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
-from hypcli.options.networks import policy_value_network
+from hypcli.options.networks import grid_of, policy_value_network
 from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
 from hypcli.options.pfrl_util import RenderStates, import_pfrl
 from hypcli.options.train import N_ACTIONS, _jsonable, load_options, load_terminations, make_options
@@ -56,7 +57,11 @@ class PPOConfig:
 def make_ppo(config: PPOConfig, n_choices: int, renderer: LayoutRenderer, obs_shape: tuple[int, ...]):
     """pfrl PPO with a categorical head over `n_choices`, normalized frame inputs."""
     pfrl = import_pfrl()
-    model = policy_value_network(n_choices, in_channels=obs_shape[0], hidden=config.hidden)
+    # pfrl 0.4 logs its value loss with float() on a graph tensor; torch 2.13 warns on each run
+    warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True",
+                            category=UserWarning)
+    model = policy_value_network(n_choices, in_channels=obs_shape[0], hidden=config.hidden,
+                                 grid=grid_of(renderer))
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     normalizer = pfrl.nn.EmpiricalNormalization(obs_shape, clip_threshold=config.obs_clip_threshold)
     return pfrl.agents.PPO(
@@ -112,7 +117,7 @@ class Records:
 
     def __init__(self, skill_names: list[str]) -> None:
         self.skill_names = skill_names
-        self.episodes: list[tuple[int, float, int]] = []   # (env step at end, reward, length)
+        self.episodes: list[tuple[int, float, int, int]] = []  # (end step, reward, length, decisions)
         self.choices = np.zeros(len(skill_names), dtype=np.int64)
         self.terminations: list[tuple[int, int, int, int, int, int, int]] = []
 
@@ -124,7 +129,7 @@ class Records:
     def from_files(cls, folder: Path) -> Records:
         data = json.loads((folder / "records.json").read_text())
         rec = cls(data["skills"])
-        rec.episodes = [(int(a), float(b), int(c)) for a, b, c in data["episodes"]]
+        rec.episodes = [(int(a), float(b), int(c), int(d)) for a, b, c, d in data["episodes"]]
         rec.choices = np.array(data["choices"], dtype=np.int64)
         term = np.load(folder / "terminations.npz")
         rec.terminations = [tuple(int(v) for v in row) for row in
@@ -185,7 +190,7 @@ class HierarchicalAgent:
         """Run the task until `total_steps` env steps have been taken in all."""
         env, rec = self.env, self.records
         env.reset()
-        state, ep_reward, ep_len = env.get_state(), 0.0, 0
+        state, ep_reward, ep_len, ep_decisions = env.get_state(), 0.0, 0, 0
         with progress_bar(show_progress) as bar:
             task = bar.add_task(f"{self.config.method} t{self.config.task_seed}", total=total_steps,
                                 completed=self.step)
@@ -196,6 +201,7 @@ class HierarchicalAgent:
                 self.step += ex.steps
                 ep_reward += ex.task_reward
                 ep_len += ex.steps
+                ep_decisions += 1
                 rec.choices[idx] += 1
                 if isinstance(skill, Option):
                     truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
@@ -206,11 +212,11 @@ class HierarchicalAgent:
                                         ex.task_truncated or self.step >= total_steps)
                 state = ex.state
                 if episode_over:
-                    rec.episodes.append((self.step, ep_reward, ep_len))
+                    rec.episodes.append((self.step, ep_reward, ep_len, ep_decisions))
                     recent = [e[1] for e in rec.episodes[-20:]]
                     bar.update(task, info=f"ep {len(rec.episodes)} mean20 {np.mean(recent):.3f}")
                     env.reset()
-                    state, ep_reward, ep_len = env.get_state(), 0.0, 0
+                    state, ep_reward, ep_len, ep_decisions = env.get_state(), 0.0, 0, 0
                 bar.update(task, completed=self.step)
 
     def save(self, folder: Path) -> None:

@@ -1,48 +1,69 @@
-"""Networks for options and controllers: a small CNN aligned with the grid's tiles.
+"""Networks for options and controllers: a small CNN that reads the frame one grid cell at a time.
 
-The first convolution has a 12 px kernel and a 10 px stride, so on the 84 px frame (an 80 px
-grid of 10 px tiles with 2 px of padding) each window holds exactly one whole tile: the net
-reads one cell per position, then mixes neighbours. This is ~0.3M parameters and ~2M MACs a
-frame, about a tenth of the Nature CNN's compute, which is what keeps the 15-option agent fast.
+DoorMultiKey frames are a grid of `cells` x `cells` tiles of `tile` px, centred with `pad` px
+of border (8 x 10 px + 2 px = 84 px). The first convolution crops the border and uses a
+tile-sized kernel and stride, so each position sees exactly one cell; a 3x3 convolution then
+mixes neighbours. ~0.3M parameters and ~1.5M MACs a frame, a small fraction of the Nature
+CNN's compute, which is what keeps the 15-option agent fast.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
+
+GRID_8X8 = (10, 2, 8)
+"""(tile px, border px, cells per side) of the default 8x8 DoorMultiKey frame."""
+
+
+def grid_of(renderer) -> tuple[int, int, int]:
+    """The (tile, pad, cells) geometry of a `LayoutRenderer`'s frames."""
+    return (renderer.tile_size, renderer.pad, renderer.layout.size)
 
 
 class GridTorso(nn.Module):
-    """Frames (N, C, 84, 84) -> features (N, hidden). `scale` maps inputs to ~[0, 1]."""
+    """Frames (N, C, H, W) -> features (N, hidden). `scale` maps inputs to ~[0, 1].
 
-    def __init__(self, in_channels: int = 3, hidden: int = 128, scale: float = 1 / 255) -> None:
+    The scale is folded into the first convolution's weights (conv(s*x) = conv_{s*w}(x)),
+    which scales a few thousand weights instead of every pixel of every batch.
+    """
+
+    def __init__(self, in_channels: int = 3, hidden: int = 128, scale: float = 1 / 255,
+                 grid: tuple[int, int, int] = GRID_8X8) -> None:
         super().__init__()
-        self.scale = scale
+        self.scale, (self.tile, self.pad, cells) = scale, grid
+        self.conv = nn.Conv2d(in_channels, 32, kernel_size=self.tile, stride=self.tile)
         self.net = nn.Sequential(
-            nn.Conv2d(in_channels, 32, kernel_size=12, stride=10), nn.ReLU(),
-            nn.Conv2d(32, 32, kernel_size=3, padding=1), nn.ReLU(),
-            nn.Flatten(), nn.Linear(32 * 8 * 8, hidden), nn.ReLU())
+            nn.ReLU(), nn.Conv2d(32, 32, kernel_size=3, padding=1), nn.ReLU(),
+            nn.Flatten(), nn.Linear(32 * cells * cells, hidden), nn.ReLU())
+        self.span = (self.pad, self.pad + cells * self.tile)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x.float() * self.scale)
+        lo, hi = self.span
+        h = F.conv2d(x[:, :, lo:hi, lo:hi].float(), self.conv.weight * self.scale, self.conv.bias,
+                     stride=self.tile)
+        return self.net(h)
 
 
-def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128) -> nn.Module:
+def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
+              grid: tuple[int, int, int] = GRID_8X8) -> nn.Module:
     """A Q-function for pfrl's DQN: uint8 frames in, a DiscreteActionValue out."""
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
-    return nn.Sequential(GridTorso(in_channels, hidden), nn.Linear(hidden, n_actions),
+    return nn.Sequential(GridTorso(in_channels, hidden, grid=grid), nn.Linear(hidden, n_actions),
                          pfrl.q_functions.DiscreteActionValueHead())
 
 
-def policy_value_network(n_choices: int, in_channels: int = 3, hidden: int = 128) -> nn.Module:
+def policy_value_network(n_choices: int, in_channels: int = 3, hidden: int = 128,
+                         grid: tuple[int, int, int] = GRID_8X8) -> nn.Module:
     """A categorical policy and a value head on one torso, for pfrl's PPO (normalized inputs)."""
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
     return nn.Sequential(
-        GridTorso(in_channels, hidden, scale=1.0),
+        GridTorso(in_channels, hidden, scale=1.0, grid=grid),
         pfrl.nn.Branched(nn.Sequential(nn.Linear(hidden, n_choices),
                                        pfrl.policies.SoftmaxCategoricalHead()),
                          nn.Linear(hidden, 1)))

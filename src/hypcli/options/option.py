@@ -14,7 +14,8 @@ import torch
 
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.render import LayoutRenderer
-from hypcli.options.networks import q_network
+from hypcli.errors import HypError
+from hypcli.options.networks import grid_of, q_network
 from hypcli.options.pfrl_util import RenderStates, import_pfrl
 from hypcli.options.termination import Termination
 
@@ -26,6 +27,10 @@ class DQNConfig:
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
     which pfrl requires; 8 is the nearest legal value below it and is used instead
     (12 is as near; the shorter interval keeps the target at least as fresh as the paper's).
+    Measured here: so short a target interval makes the greedy policy flip between nearly
+    equal Q-values from one update to the next. On CollectRedKey (8x8, task 0, lr 1e-3, 3000
+    steps) 8 reached at most 10% evaluation success in 3 seeds, 200 reached 100% in all 3, so
+    the tests use 200; at the paper's lr, 5000 steps, 8 succeeded in 2 of 3 seeds.
     """
 
     lr: float = 2.5e-4
@@ -48,8 +53,11 @@ class DQNConfig:
 
 def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     """A pfrl DQN with prioritized replay and linear epsilon decay, fed compact states."""
+    if config.target_update_interval % config.update_interval:
+        raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
+                       f"the update interval {config.update_interval} (pfrl requires it)")
     pfrl = import_pfrl()
-    model = q_network(n_actions, hidden=config.hidden)
+    model = q_network(n_actions, hidden=config.hidden, grid=grid_of(renderer))
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size)
     explorer = pfrl.explorers.LinearDecayEpsilonGreedy(

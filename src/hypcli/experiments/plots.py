@@ -1,0 +1,151 @@
+"""The paper's Figures 5 and 6 from `hyp run-agent` outputs.
+
+Figure 5: mean episode reward over training per method, with a standard-error band over the
+runs (seeds and tasks) of that method. Figure 6: for the most and least selected hypothesis
+of one subgoal, where its executions terminated, drawn on the task's grid image.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hypcli.envs.doormultikey import make_layout  # noqa: E402
+from hypcli.envs.render import LayoutRenderer  # noqa: E402
+from hypcli.errors import HypError  # noqa: E402
+from hypcli.provenance import atomic_path, provenance  # noqa: E402
+
+METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
+
+
+def find_agent_runs(root: Path) -> list[dict[str, Any]]:
+    """Every `hyp run-agent` output under `root`: its run.json plus records and folder."""
+    runs = []
+    for meta in sorted(Path(root).rglob("run.json")):
+        data = json.loads(meta.read_text())
+        if data.get("stage") != "run-agent" or not (meta.parent / "records.json").is_file():
+            continue
+        data["records"] = json.loads((meta.parent / "records.json").read_text())
+        data["folder"] = meta.parent
+        runs.append(data)
+    if not runs:
+        raise HypError(f"no `hyp run-agent` outputs under {root}")
+    return runs
+
+
+def reward_curve(episodes: list[list[float]], grid: np.ndarray, window: float) -> np.ndarray:
+    """Mean reward of the episodes that ended in (x - window, x], for each x of `grid`.
+
+    Points with no episode in their window keep the previous value (0 before the first).
+    """
+    ends = np.array([e[0] for e in episodes], dtype=float)
+    rewards = np.array([e[1] for e in episodes], dtype=float)
+    curve, last = np.zeros(len(grid)), 0.0
+    for i, x in enumerate(grid):
+        inside = (ends > x - window) & (ends <= x)
+        if inside.any():
+            last = float(rewards[inside].mean())
+        curve[i] = last
+    return curve
+
+
+def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Path, list[dict[str, Any]]]:
+    """Reward over training per method, mean and standard error over runs; also a CSV."""
+    steps = max(r["summary"]["steps"] for r in runs)
+    grid = np.linspace(steps / points, steps, points)
+    window = steps / 10
+    methods = [m for m in METHOD_ORDER if any(r["method"] == m for r in runs)]
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    table = []
+    for method in methods:
+        curves = np.stack([reward_curve(r["records"]["episodes"], grid, window)
+                           for r in runs if r["method"] == method])
+        mean = curves.mean(axis=0)
+        se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
+        ax.plot(grid, mean, label=f"{method} (n={len(curves)})")
+        ax.fill_between(grid, mean - se, mean + se, alpha=0.2)
+        finals = [r["summary"]["final_mean_reward"] for r in runs if r["method"] == method]
+        table.append({"method": method, "runs": len(curves), "final_mean_reward": float(np.mean(finals)),
+                      "final_se": float(np.std(finals, ddof=1) / np.sqrt(len(finals))) if len(finals) > 1 else 0.0,
+                      "tasks": sorted({int(r["task_seed"]) for r in runs if r["method"] == method})})
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(f"episode reward (mean over last {window:.0f} steps)")
+    ax.set_title("DoorMultiKey, held-out tasks: reward over training (band: standard error)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(out) / "figure5.png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    with atomic_path(Path(out) / "figure5.json") as tmp:
+        tmp.write_text(json.dumps({"methods": table, "provenance": provenance()}, indent=1))
+    with atomic_path(Path(out) / "figure5.csv") as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=["method", "runs", "final_mean_reward", "final_se", "tasks"])
+        writer.writeheader()
+        writer.writerows(table)
+    return path, table
+
+
+def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey",
+            method: str | None = None) -> Path:
+    """Termination positions of the most and least chosen hypothesis of `subgoal` in one run."""
+    candidates = [r for r in runs if (method is None and r["method"] in ("divdis", "standard"))
+                  or r["method"] == method]
+    if not candidates:
+        raise HypError(f"no run of method {method or 'divdis/standard'} to draw Figure 6 from")
+    run = sorted(candidates, key=lambda r: (METHOD_ORDER.index(r["method"]), r["task_seed"], r["seed"]))[0]
+    skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
+    idx = [i for i, name in enumerate(skills) if name.startswith(subgoal + "/")]
+    if not idx:
+        raise HypError(f"the {run['method']} run has no hypotheses for subgoal '{subgoal}'")
+    order = sorted(idx, key=lambda i: (-choices[i], i))
+    picks = [("most", order[0]), ("least", order[-1])]
+    term = np.load(Path(run["folder"]) / "terminations.npz")
+    layout = make_layout(int(run["task_seed"]), int(run["config"]["grid_size"]))
+    renderer = LayoutRenderer(layout)
+    image = renderer.render(layout.start_state()[None])[0].transpose(1, 2, 0)
+    ts, pad = renderer.tile_size, renderer.pad
+    rng = np.random.default_rng(0)
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4.3))
+    for ax, (label, i) in zip(axes, picks):
+        mask = term["skill"] == i
+        x, y, truth = term["x"][mask], term["y"][mask], term["truth"][mask].astype(bool)
+        px = pad + (x + 0.5) * ts + rng.uniform(-3, 3, len(x))
+        py = pad + (y + 0.5) * ts + rng.uniform(-3, 3, len(y))
+        ax.imshow(image)
+        ax.scatter(px[truth], py[truth], s=8, c="lime", edgecolors="black", linewidths=0.3,
+                   label="subgoal true")
+        ax.scatter(px[~truth], py[~truth], s=8, c="magenta", edgecolors="black", linewidths=0.3,
+                   label="subgoal false")
+        ax.set_title(f"{label} chosen: {skills[i]}\nchosen {choices[i]}x, {int(mask.sum())} terminations",
+                     fontsize=9)
+        ax.axis("off")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{run['method']} on task {run['task_seed']}, seed {run['seed']}: "
+                 f"where {subgoal} hypotheses terminated", fontsize=10)
+    fig.tight_layout()
+    path = Path(out) / "figure6.png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return path
+
+
+def make_figures(root: Path, out: Path, subgoal: str = "CollectRedKey",
+                 method: str | None = None) -> tuple[list[Path], list[dict[str, Any]]]:
+    """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists."""
+    runs = find_agent_runs(root)
+    Path(out).mkdir(parents=True, exist_ok=True)
+    path5, table = figure5(runs, out)
+    paths = [path5]
+    if method is not None or any(r["method"] in ("divdis", "standard") for r in runs):
+        paths.append(figure6(runs, out, subgoal=subgoal, method=method))
+    return paths, table

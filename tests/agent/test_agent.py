@@ -1,0 +1,136 @@
+"""The hierarchical agent: PPO over options learns, records are right, runs save/resume/repeat."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hypcli.agent import AgentConfig, HierarchicalAgent, PPOConfig, Records, run_agent
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.predicates import MINIGRID_SUBGOALS
+from hypcli.errors import HypError
+from hypcli.options import DQNConfig
+from hypcli.options.pfrl_util import import_pfrl
+
+sys.path.insert(0, str(Path(__file__).parent))
+from oracle import PlannerSkill  # noqa: E402
+
+TINY_DQN = DQNConfig(replay_start_size=100, epsilon_decay_steps=500)
+
+
+def tiny(method: str, out: Path, steps: int = 400, seed: int = 0, **kw) -> AgentConfig:
+    return AgentConfig(method=method, out=out, task_seed=3, grid_size=6, steps=steps, seed=seed,
+                       timeout=10, max_episode_steps=50, dqn=TINY_DQN, **kw)
+
+
+def test_ppo_over_options_learns_the_sequence() -> None:
+    """With competent skills, PPO learns to call CollectRedKey -> OpenRedDoor -> GoToGoal."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=100)
+    env.reset()
+    agent = HierarchicalAgent(AgentConfig(method="perfect", out=Path("unused"), grid_size=6), env)
+    agent.skills = [PlannerSkill(s, env) for s in MINIGRID_SUBGOALS]
+    agent.records = Records([s.name for s in agent.skills])
+    agent.train(1500, show_progress=False)
+    episodes = agent.records.episodes
+    first, last = episodes[:20], episodes[-20:]
+    assert np.mean([e[3] for e in last]) < np.mean([e[3] for e in first]) / 2  # fewer decisions
+    assert np.mean([e[1] for e in last]) > 0.85  # reaches the goal quickly (optimum ~0.95)
+
+
+@pytest.fixture(scope="module")
+def perfect_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return run_agent(tiny("perfect", tmp_path_factory.mktemp("agent") / "perfect", steps=800),
+                     show_progress=False)
+
+
+def test_perfect_agent_records(perfect_run: Path) -> None:
+    run = json.loads((perfect_run / "run.json").read_text())
+    records = json.loads((perfect_run / "records.json").read_text())
+    term = np.load(perfect_run / "terminations.npz")
+    assert run["seed"] == 0 and run["config"]["method"] == "perfect" and "versions" in run["provenance"]
+    assert records["skills"] == [f"{s}/perfect" for s in MINIGRID_SUBGOALS]
+    assert sum(records["choices"]) == len(term["skill"])  # every option run is recorded
+    assert np.bincount(term["skill"], minlength=5).tolist() == records["choices"]
+    assert (term["truth"][term["fired"] == 1] == 1).all()  # a perfect hypothesis fires on the truth
+    assert (term["steps"] <= 10).all() and term["env_step"][-1] == 800
+    assert all(e[2] <= 50 for e in records["episodes"])
+    summary = run["summary"]
+    assert summary["most_chosen"] == records["skills"][int(np.argmax(records["choices"]))]
+    assert summary["steps"] == 800
+
+
+def test_most_chosen_logged_correctly() -> None:
+    records = Records(["A/m0", "A/m1", "A/m2", "B/m0"])
+    records.choices[:] = [2, 9, 1, 4]
+    from hypcli.agent.hierarchical import summarize
+
+    summary = summarize(records, 10)
+    assert summary["most_chosen"] == "A/m1"
+    assert summary["per_subgoal"]["A"] == {"most": "A/m1", "least": "A/m2"}
+
+
+@pytest.mark.parametrize("method", ["flat-dqn", "flat-ppo"])
+def test_flat_baselines(tmp_path: Path, method: str) -> None:
+    out = run_agent(tiny(method, tmp_path / method, steps=300), show_progress=False)
+    records = json.loads((out / "records.json").read_text())
+    assert records["skills"][:3] == ["left", "right", "forward"] and sum(records["choices"]) == 300
+    assert len(np.load(out / "terminations.npz")["skill"]) == 0
+
+
+def test_deterministic(tmp_path: Path, perfect_run: Path) -> None:
+    again = run_agent(tiny("perfect", tmp_path / "again", steps=800), show_progress=False)
+    assert (again / "records.json").read_text() == (perfect_run / "records.json").read_text()
+    other = run_agent(tiny("perfect", tmp_path / "other", steps=800, seed=1), show_progress=False)
+    assert (other / "records.json").read_text() != (perfect_run / "records.json").read_text()
+
+
+def test_save_load_resume(tmp_path: Path) -> None:
+    out = run_agent(tiny("perfect", tmp_path / "r", steps=400), show_progress=False)
+    saved = torch.load(out / "checkpoint" / "controller" / "model.pt")
+    first = json.loads((out / "records.json").read_text())
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    agent = HierarchicalAgent(tiny("perfect", out), env)
+    agent.load(out / "checkpoint")
+    assert agent.step == 400
+    for name, value in agent.controller.model.state_dict().items():
+        assert torch.equal(value, saved[name])
+    assert sum(o.agent.t for o in agent.options) == 400  # option step counters come back
+    with pytest.raises(HypError, match="exists"):
+        run_agent(tiny("perfect", out, steps=800), show_progress=False)
+    resumed = run_agent(tiny("perfect", out, steps=800, resume=True), show_progress=False)
+    second = json.loads((resumed / "records.json").read_text())
+    assert second["episodes"][:len(first["episodes"])] == first["episodes"]
+    assert sum(second["choices"]) > sum(first["choices"])
+    assert json.loads((resumed / "run.json").read_text())["summary"]["steps"] == 800
+    with pytest.raises(HypError, match="cannot resume"):
+        run_agent(tiny("flat-ppo", out, steps=900, resume=True), show_progress=False)
+
+
+def hyp(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "COLUMNS": "200"})
+
+
+def test_bad_input_one_line_error(tmp_path: Path) -> None:
+    cases = [
+        (["run-agent", "--method", "options-galore", "--out", str(tmp_path / "a")], "unknown method"),
+        (["run-agent", "--method", "divdis", "--out", str(tmp_path / "b")], "needs --classifiers"),
+        (["run-agent", "--method", "divdis", "--classifiers", str(tmp_path / "nowhere"),
+          "--out", str(tmp_path / "c")], "nowhere"),
+        (["train-options", "--subgoals", "Fly", "--out", str(tmp_path / "d")], "unknown subgoal"),
+        (["plot", str(tmp_path)], "no `hyp run-agent` outputs"),
+    ]
+    for args, words in cases:
+        result = hyp(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (args, result.stderr)

@@ -1,0 +1,118 @@
+"""Options: termination protocol, DQN learning on a perfect hypothesis, lean replay, train-options."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypcli.envs.doormultikey import STATE_SIZE, DoorMultiKeyEnv
+from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
+from hypcli.errors import HypError
+from hypcli.options import (DQNConfig, Option, PredicateTermination, TrainOptionsConfig,
+                            classifier_terminations, run_train_options)
+from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.train import evaluate_option, load_options, make_options, train_option
+
+FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200, target_update_interval=200)
+
+
+class FakeRun:
+    """A classifier run stand-in: member m of subgoal s says 'holds' iff the truth holds and m == 0."""
+
+    def __init__(self, layout, domain: str = "minigrid", k: int = 3) -> None:
+        self.layout, self.domain, self.method, self.k = layout, domain, "divdis", k
+        self.subgoals = MINIGRID_SUBGOALS
+        self.calls = 0
+
+    def predict_all(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        self.calls += 1
+        raise_if = frames.shape[1:] != (3, 84, 84)
+        assert not raise_if
+        return {s: np.zeros((len(frames), self.k), np.float32) for s in self.subgoals} | {
+            "CollectRedKey": np.tile(np.array([[0.9, 0.1, 0.4]], np.float32), (len(frames), 1))}
+
+
+def test_predicate_termination_matches_truth() -> None:
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    term = PredicateTermination("CollectRedKey", env.layout)
+    assert not term.holds(env.get_state())
+    env.step(3)  # the red key lies right in front of the agent in this task
+    assert term.holds(env.get_state())
+    assert term.holds(env.get_state()) == predicate_table(env.get_state()[None], env.layout)["CollectRedKey"][0]
+
+
+def test_classifier_termination_member_threshold_and_memo() -> None:
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    run = FakeRun(env.layout)
+    terms = classifier_terminations(run, env.renderer)
+    assert [t.name for t in terms][:3] == ["CollectBlueKey/m0", "CollectBlueKey/m1", "CollectBlueKey/m2"]
+    assert len(terms) == 15
+    red = [t for t in terms if t.subgoal == "CollectRedKey"]
+    state = env.get_state()
+    assert [t.holds(state) for t in red] == [True, False, False]
+    assert run.calls == 1  # one forward pass per distinct state, shared by all members
+
+
+def test_bad_classifier_run_is_refused() -> None:
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    with pytest.raises(HypError, match="domain 'montezuma'"):
+        classifier_terminations(FakeRun(env.layout, domain="montezuma"), env.renderer)
+    with pytest.raises(HypError, match="no subgoal 'Fly'"):
+        classifier_terminations(FakeRun(env.layout), env.renderer, subgoals=("Fly",))
+    with pytest.raises(HypError, match="unknown subgoal"):
+        PredicateTermination("Fly", env.layout)
+
+
+def test_option_learns_collect_red_key() -> None:
+    """A perfect-hypothesis option learns CollectRedKey on a fixed 8x8 layout in 3000 steps."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=0)
+    env.reset()
+    option = Option(PredicateTermination("CollectRedKey", env.layout), FAST_DQN, 7, env.renderer, 20)
+    train_option(option, env, 3000)
+    ev = evaluate_option(option, env, 100, 0.05, np.random.default_rng(0))
+    assert ev["fired"].mean() >= 0.8
+    assert (ev["truth"] == ev["fired"]).all()  # a perfect hypothesis fires exactly on the truth
+    assert ev["steps"][ev["fired"]].mean() < 6  # the key is 3 actions away
+    # lean replay: compact int16 states, not frames, and well under 1 KB per transition
+    replay = option.agent.replay_buffer
+    item = replay.memory.data[0][0]
+    assert item["state"].dtype == np.int16 and item["state"].shape == (STATE_SIZE,)
+    assert len(pickle.dumps(list(replay.memory.data))) / len(replay) < 1024
+
+
+def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
+    config = TrainOptionsConfig(out=tmp_path / "opts", task_seed=3, grid_size=6, steps=300, timeout=10,
+                                eval_episodes=7, subgoals=("CollectRedKey", "GoToGoal"),
+                                dqn=DQNConfig(replay_start_size=50, epsilon_decay_steps=200))
+    out = run_train_options(config, show_progress=False)
+    run = json.loads((out / "run.json").read_text())
+    assert run["method"] == "perfect" and run["seed"] == 0 and "git_commit" in run["provenance"]
+    assert [row["option"] for row in run["summary"]] == ["CollectRedKey/perfect", "GoToGoal/perfect"]
+    ev = np.load(out / "evaluations.npz")
+    assert len(ev["option"]) == 14 and set(ev) >= {"x", "y", "fired", "truth", "steps"}
+    assert (ev["steps"] <= 10).all()
+    assert (out / "summary.csv").read_text().startswith("option,fired,truth")
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    terms = [PredicateTermination(s, env.layout) for s in ("CollectRedKey", "GoToGoal")]
+    fresh = make_options(terms, DQNConfig(), env.renderer, 10)
+    load_options(fresh, out / "options")
+    with pytest.raises(HypError, match="do not match"):
+        load_options(fresh[::-1], out / "options")
+    with pytest.raises(HypError, match="exists"):
+        run_train_options(config, show_progress=False)
+    with pytest.raises(HypError, match="unknown subgoal"):
+        run_train_options(TrainOptionsConfig(out=tmp_path / "bad", subgoals=("Fly",)), show_progress=False)
+
+
+def test_target_interval_must_be_multiple_of_update_interval() -> None:
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    with pytest.raises(HypError, match="multiple of the update interval 4"):
+        Option(PredicateTermination("GoToGoal", env.layout), DQNConfig(target_update_interval=10), 7,
+               env.renderer, 10)
