@@ -142,51 +142,63 @@ def figure3(results: Path, out: Path) -> Path:
     return out
 
 
-def figure4(results: Path, out: Path, room: int, n_rooms: int | None = None, sim: Any = None) -> Path:
-    """Figure 4: where the options whose target is `room` stopped, on the room's image, one
-    panel per method, for `n_rooms` training rooms (default: the most of the run). True ladder
-    bases are marked; executions that stopped in another room are counted in the title."""
-    from hypcli.envs.ladders import LADDER_BASES
+def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, sim: Any = None) -> Path:
+    """Figure 4: where the options of one ladder stopped, on the images of its top room and
+    (a row below, when it differs) its base room; one column per method, for `n_rooms`
+    training rooms (default: the most of the run). True ladder bases are marked; the title of
+    each panel counts the stops in that room and gives the mean distance of all stops."""
+    from hypcli.envs.ladders import LADDER_BASES, LADDERS
     from hypcli.envs.montezuma import ram_to_pixel, room_background
 
     record = read_policy_results(results)
-    cells = [c for c in record["cells"] if c["target_room"] == room]
+    cells = [c for c in record["cells"] if c["ladder"] == ladder]
     if not cells:
-        raise HypError(f"{results}: no option targets room {room}, so Figure 4 has nothing to show")
+        raise HypError(f"{results}: no option from ladder {ladder}, so Figure 4 has nothing to show")
     n_rooms = n_rooms if n_rooms is not None else max(c["n_rooms"] for c in cells)
     cells = [c for c in cells if c["n_rooms"] == n_rooms]
-    background = room_background(room, sim)
+    spec = LADDERS[ladder]
+    rooms = list(dict.fromkeys((spec.top_room, spec.base_room)))
     methods = [m for m in ("cnn", "standard", "divdis") if any(c["method"] == m for c in cells)]
-    fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 4.6), squeeze=False)
-    for ax, method in zip(axes[0], methods):
-        stops = [e for c in cells if c["method"] == method for e in c["executions"]]
-        here = [e for e in stops if e["room"] == room]
-        ax.imshow(background)
-        if here:
-            px = np.array([ram_to_pixel(e["x"], e["y"]) for e in here])
-            fired = np.array([e["fired"] for e in here])
-            colour, marker = STYLE[method]
-            ax.scatter(px[fired, 0], px[fired, 1], s=28, color=colour, marker=marker,
-                       edgecolors="white", linewidths=0.6, alpha=0.8, label="member fired")
-            ax.scatter(px[~fired, 0], px[~fired, 1], s=28, facecolors="none", edgecolors=colour,
-                       marker=marker, linewidths=1.0, label="timeout / life lost")
-        for bx, by in LADDER_BASES.get(room, ()):
-            cx, cy = ram_to_pixel(bx, by)
-            ax.scatter([cx], [cy], s=160, marker="x", color="lime", linewidths=2.5, label="true base")
-        distances = np.array([e["distance"] for e in stops], dtype=float)
-        finite = distances[np.isfinite(distances)]
-        mean = f"{finite.mean():.1f}" if len(finite) else "n/a"
-        ax.set_title(f"{LABEL[method]}\n{len(here)}/{len(stops)} stops in room {room}, mean "
-                     f"distance {mean}", fontsize=8)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    unique = dict(zip(labels, handles))
-    fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.suptitle(f"Option terminations in room {room} (never trained on: "
-                 f"{all(not c['target_seen'] for c in cells)}), {n_rooms} training room(s)",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig, axes = plt.subplots(len(rooms), len(methods), figsize=(3.4 * len(methods), 4.3 * len(rooms)),
+                             squeeze=False)
+    for row, room in enumerate(rooms):
+        background = room_background(room, sim)
+        for ax, method in zip(axes[row], methods):
+            stops = [e for c in cells if c["method"] == method for e in c["executions"]]
+            here = [e for e in stops if e["room"] == room]
+            ax.imshow(background)
+            if here:
+                px = np.array([ram_to_pixel(e["x"], e["y"]) for e in here])
+                fired = np.array([e["fired"] for e in here])
+                colour, marker = STYLE[method]
+                ax.scatter(px[fired, 0], px[fired, 1], s=30, color=colour, marker=marker,
+                           edgecolors="white", linewidths=0.6, alpha=0.8, label="member fired")
+                ax.scatter(px[~fired, 0], px[~fired, 1], s=30, facecolors="none", edgecolors=colour,
+                           marker=marker, linewidths=1.0, label="timeout / life lost")
+            for bx, by in LADDER_BASES.get(room, ()) if room == spec.base_room else ():
+                cx, cy = ram_to_pixel(bx, by)
+                ax.scatter([cx], [cy], s=160, marker="x", color="lime", linewidths=2.5,
+                           label="true base")
+            tx, ty = ram_to_pixel(*spec.top) if room == spec.top_room else (None, None)
+            if tx is not None:
+                ax.scatter([tx], [ty], s=120, marker="^", color="yellow", edgecolors="black",
+                           label="start (ladder top)")
+            distances = np.array([e["distance"] for e in stops], dtype=float)
+            finite = distances[np.isfinite(distances)]
+            mean = f"{finite.mean():.1f}" if len(finite) else "n/a"
+            ax.set_title(f"{LABEL[method]}\nroom {room}: {len(here)}/{len(stops)} stops; mean "
+                         f"distance {mean}", fontsize=8)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    unique: dict[str, Any] = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            unique.setdefault(label, handle)
+    fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=4, fontsize=8, frameon=False)
+    seen = "trained on" if any(c["target_seen"] for c in cells) else "never trained on"
+    fig.suptitle(f"Terminations of the option from the ladder top in room {spec.top_room} to the "
+                 f"base in room {spec.base_room} ({seen}), {n_rooms} training room(s)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     out = Path(out)
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=120, format="png")

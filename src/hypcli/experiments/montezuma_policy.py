@@ -1,0 +1,629 @@
+"""The paper's policy experiment on Montezuma's Revenge (Algorithm 3, Figures 3 and 4).
+
+For every cell of a finished `hyp montezuma-classifier` run (a method, a seed, the first n
+rooms of its room order), the best member of that cell's classifier becomes a termination
+signal: a pfrl DQN option is trained from each ladder top, rewarded 1 (and terminated) only
+when the member's probability exceeds 0.5 on the current 4x84x84 stack. Losing a life also
+ends an episode (terminal, reward 0); an episode longer than `max_episode_steps` is cut.
+The trained option is then executed `executions` times from the same ladder top, each
+execution scored by where it stopped: the Manhattan distance to the nearest true base of the
+ladder's target room (`hypcli.envs.ladders.termination_distance`; a stop in a neighbouring
+room is routed through the exit, a stop in any other room is unscored, distance inf).
+
+The DQN is pfrl's, with `PrioritizedReplayBuffer` and `LinearDecayEpsilonGreedy`, on the
+memory-lean frame replay (`hypcli.options.frame_replay`); hyperparameters are the Montezuma
+preset of `DQNConfig` (epsilon 1 -> 0.01 over 4e5 steps at paper scale). The ALE is
+deterministic (sticky actions 0), so executions act epsilon-greedily with EVAL_EPSILON = 0.05
+(a common Atari evaluation epsilon; the greedy policy would repeat one trajectory 100 times).
+
+Choices the paper leaves open or that differ from it: episodes are capped at 100 steps (paper
+scale; a climb down takes 9-59 steps holding DOWN); a lost life ends an episode; the mean
+distance of a cell averages its finite distances and counts the unscored (inf) ones apart
+(they are stored as JSON `Infinity`); pfrl requires the target-update interval (the paper's
+10) to be a multiple of the update interval 4, so DQNConfig's 8 is used.
+
+Run folder:
+
+    experiment.json        format marker, settings, the classifier experiment used, provenance
+    cells/<cell>.json      one finished option: its training summary and every execution
+    terminations.csv       one row per execution of every finished cell
+    results.csv            one row per cell (method, seed, rooms, ladder): mean distance etc.
+    results.json           cells, the per-method summary over seeds, settings, provenance
+    figure3.png            mean termination distance against the number of training rooms
+    figure4.png            termination positions of one ladder's options, whose base room was
+                           never trained on, on the images of its rooms
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import shutil
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from hypcli.envs.ladders import LADDERS, Ladder, termination_distance
+from hypcli.envs.montezuma import NUM_ACTIONS, START_LIVES, STACK, MontezumaSim
+from hypcli.errors import HypError
+from hypcli.options.option import DQNConfig
+from hypcli.progress import console, progress_bar
+from hypcli.provenance import atomic_path, provenance
+
+EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
+EXPERIMENT_VERSION = 1
+CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
+SUBGOAL = "ClimbDownLadder"
+METHODS = ("cnn", "standard", "divdis")
+THRESHOLD = 0.5
+EVAL_EPSILON = 0.05
+
+
+@dataclass(frozen=True)
+class PolicyScale:
+    """What a scale fixes: the option budget, the executions and which cells are run.
+
+    `seeds` / `room_counts` / `ladders` (indices into LADDERS) None means all that the
+    classifier experiment has.
+    """
+
+    steps: int
+    epsilon_decay_steps: int
+    replay_size: int
+    replay_start_size: int
+    executions: int
+    max_episode_steps: int
+    arch: str
+    room_counts: tuple[int, ...] | None
+    ladders: tuple[int, ...] | None
+    seeds: tuple[int, ...] | None
+
+
+SCALES: dict[str, PolicyScale] = {
+    # The paper: 300k steps per option, epsilon decaying over 4e5 steps, 100 executions, every
+    # ladder top after every room addition, the Nature-DQN network.
+    "paper": PolicyScale(steps=300_000, epsilon_decay_steps=400_000, replay_size=100_000,
+                         replay_start_size=1_000, executions=100, max_episode_steps=100,
+                         arch="nature", room_counts=None, ladders=None, seeds=None),
+    # ~10 minutes on 2 shared CPU cores: 1,000 steps per option (epsilon over 1,333, the
+    # paper's 4:3 ratio), 10 executions, seeds 0 and 1, room counts 1, 4 and 7, and three
+    # ladders: room 1's left ladder (trained on from the first room), 2 -> 6 and 14 -> 22
+    # (never trained on). 54 options.
+    "demo": PolicyScale(steps=1_000, epsilon_decay_steps=1_333, replay_size=5_000,
+                        replay_start_size=250, executions=10, max_episode_steps=60,
+                        arch="small", room_counts=(1, 4, 7), ladders=(0, 5, 11), seeds=(0, 1)),
+}
+
+QARCHS: dict[str, tuple[tuple[tuple[int, int, int], ...], int]] = {
+    "nature": (((32, 8, 4), (64, 4, 2), (64, 3, 1)), 512),  # Mnih et al. 2015
+    "small": (((16, 8, 4), (32, 4, 2)), 256),
+}
+
+
+@dataclass
+class MontezumaPolicyConfig:
+    """One policy experiment: a scale, the classifier experiment it reads, seeds, a folder.
+
+    `seeds` / `methods` None take the scale's seeds (else every seed) / every method of the
+    classifier experiment. `steps`,
+    `executions`, `room_counts`, `ladders` and `max_episode_steps` override the scale (the
+    tests use them to stay tiny).
+    """
+
+    classifiers: Path = Path("runs/montezuma-classifier")
+    out: Path = Path("runs/montezuma-policy")
+    scale: str = "demo"
+    seeds: tuple[int, ...] | None = None
+    methods: tuple[str, ...] | None = None
+    steps: int | None = None
+    executions: int | None = None
+    room_counts: tuple[int, ...] | None = None
+    ladders: tuple[int, ...] | None = None
+    max_episode_steps: int | None = None
+    figure4_ladder: int | None = None
+    threads: int = 1
+    force: bool = False
+    show_progress: bool = True
+
+    def resolved_scale(self) -> PolicyScale:
+        if self.scale not in SCALES:
+            raise HypError(f"unknown scale '{self.scale}' (known: {', '.join(SCALES)})")
+        scale = SCALES[self.scale]
+        overrides = {k: getattr(self, k) for k in ("steps", "executions", "room_counts", "ladders",
+                                                   "max_episode_steps") if getattr(self, k) is not None}
+        return replace(scale, **overrides)
+
+    def dqn(self) -> DQNConfig:
+        scale = self.resolved_scale()
+        return replace(DQNConfig.preset("montezuma"), replay_size=scale.replay_size,
+                       replay_start_size=scale.replay_start_size,
+                       epsilon_decay_steps=scale.epsilon_decay_steps)
+
+
+# -- the classifier experiment it reads -----------------------------------------------------
+
+@dataclass(frozen=True)
+class Cell:
+    """One option: the best member of (method, seed, first n rooms) from one ladder top."""
+
+    method: str
+    seed: int
+    n_rooms: int
+    rooms: tuple[int, ...]
+    ladder: int
+    classifier_run: str
+    member: int
+
+    @property
+    def key(self) -> str:
+        return f"n{self.n_rooms}-{self.method}-s{self.seed}-L{self.ladder}"
+
+    @property
+    def spec(self) -> Ladder:
+        return LADDERS[self.ladder]
+
+
+def read_classifier_experiment(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """experiment.json and the finished cells of a `hyp montezuma-classifier` run folder."""
+    folder = Path(folder)
+    if (folder / "run.json").is_file():
+        from hypcli.classifiers import load_classifier_run
+
+        run = load_classifier_run(folder)
+        raise HypError(f"{folder} is a single {run.domain} classifier run; --classifiers takes the "
+                       f"folder of `hyp montezuma-classifier`")
+    try:
+        record = json.loads((folder / "experiment.json").read_text())
+    except (OSError, ValueError):
+        raise HypError(f"{folder}: not a `hyp montezuma-classifier` run folder (no readable "
+                       f"experiment.json)") from None
+    if not isinstance(record, dict) or record.get("format") != CLASSIFIER_FORMAT:
+        raise HypError(f"{folder}: experiment.json is not from `hyp montezuma-classifier`")
+    cells = []
+    for path in sorted((folder / "cells").glob("*.json")):
+        try:
+            cells.append(json.loads(path.read_text()))
+        except ValueError:
+            raise HypError(f"{path}: not valid JSON") from None
+    if not cells:
+        raise HypError(f"{folder}: the classifier experiment has no finished cells")
+    return record, cells
+
+
+def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, list[Cell], dict]:
+    """Validate the config against the classifier experiment; returns the grid of cells."""
+    scale = config.resolved_scale()
+    for name in ("steps", "executions", "max_episode_steps"):
+        if getattr(scale, name) < 1:
+            raise HypError(f"{name} must be a positive integer, not {getattr(scale, name)}")
+    if config.threads < 1:
+        raise HypError("threads must be a positive integer")
+    ladders = scale.ladders if scale.ladders is not None else tuple(range(len(LADDERS)))
+    for i in ladders:
+        if not 0 <= i < len(LADDERS):
+            raise HypError(f"unknown ladder {i} (ladders are 0-{len(LADDERS) - 1}, "
+                           f"see hypcli.envs.ladders.LADDERS)")
+    if config.figure4_ladder is not None and config.figure4_ladder not in ladders:
+        raise HypError(f"figure 4 ladder {config.figure4_ladder} is not one of this run's ladders "
+                       f"({', '.join(map(str, ladders))})")
+    record, rows = read_classifier_experiment(config.classifiers)
+    have = {(r["method"], r["seed"], r["n_rooms"]): r for r in rows}
+    methods = config.methods or tuple(m for m in METHODS if any(k[0] == m for k in have))
+    for m in methods:
+        if m not in METHODS:
+            raise HypError(f"unknown method '{m}' (known: {', '.join(METHODS)})")
+    seeds = config.seeds if config.seeds is not None else \
+        scale.seeds if scale.seeds is not None else tuple(sorted({k[1] for k in have}))
+    counts = scale.room_counts or tuple(sorted({k[2] for k in have}))
+    grid = []
+    for n in counts:
+        for seed in seeds:
+            for method in methods:
+                row = have.get((method, seed, n))
+                if row is None:
+                    raise HypError(f"{config.classifiers} has no finished cell for {method}, seed "
+                                   f"{seed}, {n} room(s); run `hyp montezuma-classifier` for it first")
+                grid += [Cell(method, seed, n, tuple(row["rooms"]), i, row["classifier_run"],
+                              int(row["best_member"])) for i in ladders]
+    config = replace(config, methods=tuple(methods), seeds=tuple(seeds),
+                     room_counts=tuple(counts), ladders=tuple(ladders))
+    return config, grid, record
+
+
+def figure4_ladder(config: MontezumaPolicyConfig, grid: list[Cell]) -> int:
+    """The ladder of Figure 4: as configured, else the last one whose base room no cell
+    trained on (the demo: 14 -> 22), else the last ladder."""
+    ladders = list(config.ladders or ())
+    if config.figure4_ladder is not None:
+        return int(config.figure4_ladder)
+    trained = {r for c in grid for r in c.rooms}
+    unseen = [i for i in ladders if LADDERS[i].base_room not in trained]
+    return (unseen or ladders)[-1]
+
+
+def settings(config: MontezumaPolicyConfig) -> dict[str, Any]:
+    """What decides every cell's result; a run folder serves one set of settings (seeds, room
+    counts and ladders may grow between invocations: they only pick cells)."""
+    return {"scale": config.scale, **asdict(config.resolved_scale()),
+            "seeds": list(config.seeds or ()), "room_counts": list(config.room_counts or ()),
+            "ladders": list(config.ladders or ()),
+            "dqn": asdict(config.dqn()), "threshold": THRESHOLD, "eval_epsilon": EVAL_EPSILON,
+            "classifiers": str(Path(config.classifiers).resolve())}
+
+
+# -- the option -----------------------------------------------------------------------------
+
+class MemberTermination:
+    """One member of a ClimbDownLadder classifier run: fires when its probability > 0.5."""
+
+    def __init__(self, run_folder: Path, member: int) -> None:
+        from hypcli.classifiers import load_classifier_run
+
+        run = load_classifier_run(run_folder)
+        if run.domain != "montezuma":
+            raise HypError(f"{run_folder}: a classifier run for domain {run.domain}, this experiment "
+                           f"needs montezuma ({SUBGOAL})")
+        if SUBGOAL not in run.subgoals:
+            raise HypError(f"{run_folder}: the classifier run has no {SUBGOAL} members")
+        if not 0 <= member < run.k:
+            raise HypError(f"{run_folder}: member {member} out of range (k = {run.k})")
+        index = run.subgoals.index(SUBGOAL) * run.k + member
+        self.model = run.model.select([index]).eval()
+
+    def probability(self, stack: np.ndarray) -> float:
+        with torch.inference_mode():
+            logits = self.model(torch.from_numpy(stack[None]))
+        return float(logits.softmax(-1)[0, 0, 1])
+
+    def holds(self, stack: np.ndarray) -> bool:
+        return self.probability(stack) > THRESHOLD
+
+
+def q_network(n_actions: int, arch: str) -> nn.Module:
+    """A Q-function on uint8 (N, 4, 84, 84) stacks for pfrl's DQN (pixels scaled by 1/255)."""
+    from hypcli.options.pfrl_util import import_pfrl
+
+    pfrl = import_pfrl()
+    convs, hidden = QARCHS[arch]
+    layers: list[nn.Module] = []
+    channels, side = STACK, 84
+    for out, kernel, stride in convs:
+        layers += [nn.Conv2d(channels, out, kernel, stride), nn.ReLU()]
+        channels, side = out, (side - kernel) // stride + 1
+    return nn.Sequential(_Scale(), *layers, nn.Flatten(), nn.Linear(channels * side * side, hidden),
+                         nn.ReLU(), nn.Linear(hidden, n_actions),
+                         pfrl.q_functions.DiscreteActionValueHead())
+
+
+class _Scale(nn.Module):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x.float().div_(255.0)
+
+
+def make_agent(dqn: DQNConfig, arch: str, stock_replay: bool = False) -> tuple[Any, Any]:
+    """pfrl DQN + frame replay + linear epsilon decay over all 18 actions.
+
+    `stock_replay` swaps in pfrl's own PrioritizedReplayBuffer and batch_states, for an agent
+    that observes full stacks (the benchmark's baseline).
+    """
+    from hypcli.options.frame_replay import FrameReplayBuffer
+    from hypcli.options.pfrl_util import import_pfrl
+
+    pfrl = import_pfrl()
+    model = q_network(NUM_ACTIONS, arch)
+    optimizer = torch.optim.Adam(model.parameters(), lr=dqn.lr, fused=True)
+    if stock_replay:
+        replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=dqn.replay_size)
+        batch_states = pfrl.utils.batch_states
+    else:
+        replay = FrameReplayBuffer(capacity=dqn.replay_size)
+        batch_states = replay.batch_states
+    explorer = pfrl.explorers.LinearDecayEpsilonGreedy(
+        dqn.epsilon_start, dqn.epsilon_end, dqn.epsilon_decay_steps,
+        random_action_func=lambda: int(np.random.randint(NUM_ACTIONS)))
+    agent = pfrl.agents.DQN(model, optimizer, replay, dqn.gamma, explorer,
+                            replay_start_size=dqn.replay_start_size, minibatch_size=dqn.batch_size,
+                            update_interval=dqn.update_interval,
+                            target_update_interval=dqn.target_update_interval,
+                            batch_states=batch_states)
+    return agent, replay
+
+
+@dataclass
+class Stop:
+    """Where one episode of the option ended."""
+
+    steps: int
+    fired: bool
+    died: bool
+    room: int
+    x: int
+    y: int
+
+
+class LadderOption:
+    """A DQN option that starts on a ladder top and stops where its member fires."""
+
+    def __init__(self, sim: MontezumaSim, ladder: Ladder, termination: MemberTermination,
+                 dqn: DQNConfig, arch: str, max_episode_steps: int) -> None:
+        self.sim, self.ladder, self.termination = sim, ladder, termination
+        self.max_steps = max_episode_steps
+        self.agent, self.replay = make_agent(dqn, arch)
+
+    def _start(self) -> np.ndarray:
+        self.sim.load_room(self.ladder.top_room)
+        self.sim.place(*self.ladder.top, settle=STACK)
+        return self.sim.observation()
+
+    def episode(self, learn: bool, rng: np.random.Generator | None = None) -> Stop:
+        """One run from the ladder top: act until the member fires, a life is lost or the cap.
+
+        Learning, the DQN observes reward 1 and a terminal when the member fires, a terminal
+        with reward 0 on a lost life, and an episode cut at the cap.
+        """
+        agent, frames = self.agent, self.replay.frames
+        agent.training = learn
+        handle = frames.start(self._start())
+        for step in range(1, self.max_steps + 1):
+            if not learn and rng is not None and rng.random() < EVAL_EPSILON:
+                action = int(rng.integers(NUM_ACTIONS))
+            else:
+                action = int(agent.act(handle))
+            self.sim.step(action)
+            stack = self.sim.observation()
+            handle = frames.advance(stack)
+            p = self.sim.player()
+            died = p.dying or p.lives < START_LIVES
+            fired = not died and self.termination.holds(stack)
+            agent.observe(handle, float(fired), fired or died, step == self.max_steps)
+            if fired or died or step == self.max_steps:
+                return Stop(step, fired, died, p.room, p.x, p.y)
+        raise AssertionError("unreachable: the loop returns at the cap")
+
+
+def train_option(option: LadderOption, steps: int, on_step: Any = None) -> dict[str, Any]:
+    """Run learning episodes until at least `steps` env steps (the last episode is not cut
+    short); returns a summary of them."""
+    done, episodes, fired, died = 0, 0, 0, 0
+    start = time.perf_counter()
+    while done < steps:
+        stop = option.episode(learn=True)
+        done += stop.steps
+        episodes += 1
+        fired += stop.fired
+        died += stop.died
+        if on_step is not None:
+            on_step(stop.steps)
+    seconds = time.perf_counter() - start
+    return {"train_steps": done, "train_episodes": episodes, "train_fired": fired,
+            "train_died": died, "dqn_updates": int(option.agent.optim_t),
+            "train_seconds": round(seconds, 3),
+            "train_steps_per_second": round(done / seconds, 1) if seconds else math.nan}
+
+
+def execute_option(option: LadderOption, executions: int, seed: int) -> list[dict[str, Any]]:
+    """`executions` epsilon-greedy runs of the trained option, each scored by termination_distance."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(executions):
+        stop = option.episode(learn=False, rng=rng)
+        term = termination_distance(stop.room, stop.x, stop.y, option.ladder.base_room)
+        rows.append({"execution": i, **asdict(stop), "target_room": term.target_room,
+                     "in_target_room": term.in_target_room, "distance": term.distance})
+    return rows
+
+
+def cell_seed(cell: Cell) -> int:
+    """The DQN's seed: the classifier seed and the ladder together, so cells differ."""
+    return 1000 * cell.seed + cell.ladder
+
+
+def run_cell(cell: Cell, classifiers: Path, scale: PolicyScale, dqn: DQNConfig, sim: MontezumaSim,
+             on_step: Any = None) -> dict[str, Any]:
+    """Train one option and execute it; the cell's record."""
+    from hypcli.options.pfrl_util import import_pfrl
+
+    import_pfrl().utils.set_random_seed(cell_seed(cell))
+    termination = MemberTermination(Path(classifiers) / cell.classifier_run, cell.member)
+    option = LadderOption(sim, cell.spec, termination, dqn, scale.arch, scale.max_episode_steps)
+    summary = train_option(option, scale.steps, on_step)
+    rows = execute_option(option, scale.executions, cell_seed(cell))
+    distances = np.array([r["distance"] for r in rows])
+    finite = distances[np.isfinite(distances)]
+    return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
+            "rooms": list(cell.rooms), "ladder": cell.ladder, "top_room": cell.spec.top_room,
+            "top": list(cell.spec.top), "target_room": cell.spec.base_room,
+            "target_seen": cell.spec.base_room in cell.rooms, "member": cell.member,
+            "classifier_run": cell.classifier_run, **summary, "executions": rows,
+            "mean_distance": float(finite.mean()) if len(finite) else math.inf,
+            "unscored": int(len(distances) - len(finite)),
+            "fired_fraction": float(np.mean([r["fired"] for r in rows])),
+            "died_fraction": float(np.mean([r["died"] for r in rows])),
+            "in_target_fraction": float(np.mean([r["in_target_room"] for r in rows])),
+            "torch_threads": torch.get_num_threads()}
+
+
+# -- the run folder -------------------------------------------------------------------------
+
+def _write_json(path: Path, record: Any) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(record, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__}")
+
+
+GRID_KEYS = ("seeds", "room_counts", "ladders")
+
+
+def _prepare_folder(config: MontezumaPolicyConfig, classifier_record: dict[str, Any]) -> None:
+    out = Path(config.out)
+    record_path = out / "experiment.json"
+    if out.exists() and any(out.iterdir()):
+        try:
+            record = json.loads(record_path.read_text())
+            if record.get("format") != EXPERIMENT_FORMAT:
+                raise ValueError
+        except (OSError, ValueError, AttributeError):
+            raise HypError(f"{out} exists and is not a Montezuma policy experiment; choose another "
+                           f"--out") from None
+        if config.force:
+            shutil.rmtree(out)
+        else:
+            old, new = record.get("settings", {}), settings(config)
+            for key in sorted(set(old) | set(new)):
+                if key not in GRID_KEYS and old.get(key) != new.get(key):
+                    raise HypError(f"{out} holds a run with {key} = {old.get(key)!r}, this one has "
+                                   f"{new.get(key)!r}; pass --force to start over or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    if not record_path.is_file():
+        _write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
+                                  "settings": settings(config),
+                                  "classifier_experiment": {
+                                      "settings": classifier_record.get("settings"),
+                                      "provenance": classifier_record.get("provenance")},
+                                  "provenance": provenance()})
+
+
+def _read_cell(path: Path, cell: Cell) -> dict[str, Any] | None:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if row.get("key") != cell.key or row.get("classifier_run") != cell.classifier_run \
+            or row.get("member") != cell.member:
+        return None
+    return row
+
+
+def estimate_seconds(config: MontezumaPolicyConfig, cells: list[Cell], sim: MontezumaSim) -> float:
+    """Time a short learning run (with updates) and a few greedy steps on this machine's load,
+    and extrapolate to the pending cells (executions are counted at the full episode cap)."""
+    scale, dqn = config.resolved_scale(), config.dqn()
+    probe_steps = min(200, scale.steps)
+    probe = replace(dqn, replay_start_size=min(dqn.replay_start_size, 64))
+    termination = MemberTermination(Path(config.classifiers) / cells[0].classifier_run, cells[0].member)
+    option = LadderOption(sim, cells[0].spec, termination, probe, scale.arch, scale.max_episode_steps)
+    start = time.perf_counter()
+    train_option(option, probe_steps)
+    learn = (time.perf_counter() - start) / probe_steps
+    start = time.perf_counter()
+    stop = option.episode(learn=False, rng=np.random.default_rng(0))
+    act = (time.perf_counter() - start) / stop.steps
+    per_cell = scale.steps * learn + scale.executions * scale.max_episode_steps * act + 1.0
+    return len(cells) * per_cell
+
+
+def _format_seconds(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"
+
+
+def run_montezuma_policy(config: MontezumaPolicyConfig) -> Path:
+    """Run (or continue) the policy experiment; returns the run folder.
+
+    Finished cells are kept and skipped, so an interrupted run continues where it stopped.
+    Results and Figures 3 and 4 are rewritten at the end.
+    """
+    from hypcli.experiments.plots_montezuma import figure3, figure4
+
+    config, grid, classifier_record = check_config(config)
+    torch.set_num_threads(config.threads)
+    out = Path(config.out)
+    _prepare_folder(config, classifier_record)
+    scale, dqn = config.resolved_scale(), config.dqn()
+    pending = [c for c in grid if _read_cell(out / "cells" / f"{c.key}.json", c) is None]
+    sim = MontezumaSim()
+    try:
+        if pending:
+            seconds = estimate_seconds(config, pending, sim)
+            console.print(f"{len(pending)} of {len(grid)} options to train ({len(grid) - len(pending)} "
+                          f"done), {scale.steps} steps and {scale.executions} executions each: "
+                          f"estimated {_format_seconds(seconds)} at {config.threads} torch thread(s)")
+            with progress_bar(config.show_progress) as progress:
+                overall = progress.add_task("montezuma options", total=len(pending))
+                steps_task = progress.add_task("steps", total=scale.steps)
+                for cell in pending:
+                    progress.update(overall, info=f"{cell.method} seed {cell.seed}, {cell.n_rooms} "
+                                                  f"room(s), ladder {cell.spec.top_room}->"
+                                                  f"{cell.spec.base_room}")
+                    progress.reset(steps_task, total=scale.steps)
+                    row = run_cell(cell, config.classifiers, scale, dqn, sim,
+                                   lambda n: progress.update(steps_task, advance=n))
+                    _write_json(out / "cells" / f"{cell.key}.json", row)
+                    progress.update(overall, advance=1)
+        rows = [r for r in (_read_cell(out / "cells" / f"{c.key}.json", c) for c in grid) if r]
+        write_results(config, rows)
+        figure3(out / "results.json", out / "figure3.png")
+        figure4(out / "results.json", out / "figure4.png", figure4_ladder(config, grid), sim=sim)
+    finally:
+        sim.close()
+    return out
+
+
+# -- results --------------------------------------------------------------------------------
+
+CELL_COLUMNS = ("method", "seed", "n_rooms", "rooms", "ladder", "top_room", "target_room",
+                "target_seen", "member", "mean_distance", "unscored", "fired_fraction",
+                "died_fraction", "in_target_fraction", "train_steps", "train_episodes",
+                "train_fired", "train_seconds", "train_steps_per_second", "classifier_run")
+TERMINATION_COLUMNS = ("method", "seed", "n_rooms", "ladder", "target_room", "execution", "steps",
+                       "fired", "died", "room", "x", "y", "in_target_room", "distance")
+
+
+def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per method and room count: each seed's mean distance over its ladders' executions
+    (finite distances), then mean and std over seeds."""
+    summary = []
+    for method in METHODS:
+        for n in sorted({r["n_rooms"] for r in rows if r["method"] == method}):
+            group = [r for r in rows if r["method"] == method and r["n_rooms"] == n]
+            per_seed = []
+            for seed in sorted({r["seed"] for r in group}):
+                d = np.array([e["distance"] for r in group if r["seed"] == seed
+                              for e in r["executions"]], dtype=float)
+                per_seed.append(float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else math.nan)
+            executions = [e for r in group for e in r["executions"]]
+            summary.append({"method": method, "n_rooms": n, "seeds": len(per_seed),
+                            "ladders": sorted({r["ladder"] for r in group}),
+                            "mean_distance_mean": float(np.nanmean(per_seed)),
+                            "mean_distance_std": float(np.nanstd(per_seed)),
+                            "executions": len(executions),
+                            "unscored": sum(not math.isfinite(e["distance"]) for e in executions),
+                            "fired_fraction": float(np.mean([e["fired"] for e in executions])),
+                            "in_target_fraction": float(np.mean([e["in_target_room"]
+                                                                 for e in executions]))})
+    return summary
+
+
+def _csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=columns, extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text.getvalue())
+
+
+def write_results(config: MontezumaPolicyConfig, rows: list[dict[str, Any]]) -> None:
+    """terminations.csv, results.csv and results.json of the finished cells."""
+    out = Path(config.out)
+    _csv(out / "results.csv", CELL_COLUMNS, [{**r, "rooms": " ".join(map(str, r["rooms"]))} for r in rows])
+    _csv(out / "terminations.csv", TERMINATION_COLUMNS,
+         [{**{k: r[k] for k in ("method", "seed", "n_rooms", "ladder", "target_room")}, **e}
+          for r in rows for e in r["executions"]])
+    _write_json(out / "results.json", {
+        "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION, "seeds": list(config.seeds or ()),
+        "methods": list(config.methods or ()), "settings": settings(config), "cells": rows,
+        "summary": summarize(rows), "provenance": provenance()})

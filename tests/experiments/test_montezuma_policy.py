@@ -1,0 +1,199 @@
+"""The Montezuma policy experiment (Figures 3 and 4) on a tiny budget: outputs, resume, bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypcli.envs.ladders import at_base, termination_distance
+from hypcli.envs.montezuma import MontezumaSim, climb_down
+from hypcli.errors import HypError
+from hypcli.experiments import montezuma_policy
+from hypcli.experiments.montezuma_policy import (SCALES, MontezumaPolicyConfig, PolicyScale,
+                                                 run_montezuma_policy)
+
+# 80 DQN steps (updates from step 32), 3 executions of at most 12 steps, two ladders:
+# room 1's left ladder and 14 -> 22 (room 22 is never trained on: Figure 4's room).
+TINY_SCALE = PolicyScale(steps=80, epsilon_decay_steps=100, replay_size=500, replay_start_size=32,
+                         executions=3, max_episode_steps=12, arch="small", room_counts=None,
+                         ladders=(0, 11), seeds=None)
+
+
+@pytest.fixture(autouse=True)
+def tiny_scale(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(SCALES, "tiny", TINY_SCALE)
+
+
+def _write(path: Path, record: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record))
+
+
+@pytest.fixture(scope="module")
+def classifier_experiment(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A one-room classifier experiment folder in `hyp montezuma-classifier`'s layout, with
+    cnn and divdis runs (small arch, 2 members, 1 epoch) on frames of a climb down room 1's
+    left ladder."""
+    from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
+
+    folder = tmp_path_factory.mktemp("mzc") / "run"
+    sim = MontezumaSim()
+    frames, labels = [], []
+
+    def record(s: MontezumaSim, p) -> None:
+        if s.stack_valid:
+            frames.append(s.observation())
+            labels.append(at_base(p.room, p.x, p.y, p.standing))
+
+    climb_down(sim, 1, (21, 192), on_step=record)
+    for _ in range(6):  # stand at the base a little longer
+        sim.step(0)
+        record(sim, sim.player())
+    sim.close()
+    obs, y = np.stack(frames), np.array(labels, dtype=np.int8)[:, None]
+    assert 0 < y.sum() < len(y)
+    _write(folder / "experiment.json", {"format": "hypcli.experiments.montezuma_classifier",
+                                        "version": 1, "settings": {"rooms": [1]}})
+    for method in ("cnn", "divdis"):
+        cfg = resolve_config("montezuma", method=method, arch="small", epochs=1,
+                             members=None if method == "cnn" else 2, subgoals=("ClimbDownLadder",))
+        data = TrainingData(obs, y, ("ClimbDownLadder",), obs if method == "divdis" else None)
+        train_classifiers(cfg, data, folder / "classifiers" / f"n1-{method}-s0", show_progress=False)
+        _write(folder / "cells" / f"n1-{method}-s0.json",
+               {"key": f"n1-{method}-s0", "method": method, "seed": 0, "n_rooms": 1, "rooms": [1],
+                "best_member": 1 if method == "divdis" else 0,
+                "classifier_run": f"classifiers/n1-{method}-s0"})
+    return folder
+
+
+def _config(classifiers: Path, out: Path) -> MontezumaPolicyConfig:
+    return MontezumaPolicyConfig(classifiers=classifiers, out=out, scale="tiny", show_progress=False)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(classifier_experiment: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    SCALES["tiny"] = TINY_SCALE  # module-scoped: the autouse monkeypatch is function-scoped
+    try:
+        return run_montezuma_policy(_config(classifier_experiment, tmp_path_factory.mktemp("mzp") / "run"))
+    finally:
+        del SCALES["tiny"]
+
+
+def test_tiny_run_writes_csv_json_and_figures(tiny_run: Path) -> None:
+    rows = list(csv.DictReader((tiny_run / "results.csv").open()))
+    assert sorted((r["method"], r["ladder"]) for r in rows) == [
+        ("cnn", "0"), ("cnn", "11"), ("divdis", "0"), ("divdis", "11")]
+    stops = list(csv.DictReader((tiny_run / "terminations.csv").open()))
+    assert len(stops) == 4 * 3
+    for stop in stops:
+        expected = termination_distance(int(stop["room"]), int(stop["x"]), int(stop["y"]),
+                                        int(stop["target_room"]))
+        assert float(stop["distance"]) == expected.distance
+        assert (stop["in_target_room"] == "True") == expected.in_target_room
+        assert 1 <= int(stop["steps"]) <= 12
+        assert not (stop["fired"] == "True" and stop["died"] == "True")
+    record = json.loads((tiny_run / "results.json").read_text())
+    assert record["provenance"]["git_commit"] and record["settings"]["steps"] == 80
+    assert record["settings"]["dqn"]["epsilon_decay_steps"] == 100
+    for cell in record["cells"]:
+        assert cell["train_steps"] >= 80 and cell["dqn_updates"] > 0
+        assert cell["target_room"] == (1 if cell["ladder"] == 0 else 22)
+        assert cell["target_seen"] == (cell["ladder"] == 0)
+    summary = {(e["method"], e["n_rooms"]): e for e in record["summary"]}
+    assert set(summary) == {("cnn", 1), ("divdis", 1)}
+    for (method, _), entry in summary.items():
+        d = np.array([float(s["distance"]) for s in stops if s["method"] == method])
+        assert math.isclose(entry["mean_distance_mean"], d[np.isfinite(d)].mean())
+    for name in ("figure3.png", "figure4.png"):
+        assert (tiny_run / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_resume_redoes_only_missing_cells_and_is_deterministic(tiny_run: Path, tmp_path: Path,
+                                                               classifier_experiment: Path) -> None:
+    copy = tmp_path / "run"
+    shutil.copytree(tiny_run, copy)
+    lost = copy / "cells" / "n1-divdis-s0-L0.json"
+    before = json.loads(lost.read_text())
+    lost.unlink()
+    stamps = {p: p.stat().st_mtime_ns for p in (copy / "cells").glob("*.json")}
+    run_montezuma_policy(_config(classifier_experiment, copy))
+    after = json.loads(lost.read_text())
+    assert after["executions"] == before["executions"]
+    assert after["train_episodes"] == before["train_episodes"]
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+    with pytest.raises(HypError, match="executions"):
+        run_montezuma_policy(MontezumaPolicyConfig(classifiers=classifier_experiment, out=copy,
+                                                   scale="tiny", executions=5, show_progress=False))
+
+
+def hyp(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "COLUMNS": "200"})
+
+
+def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: Path, tmp_path: Path) -> None:
+    from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
+
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
+    labels = np.array([[0], [1]] * 4, dtype=np.int8)
+    minigrid = tmp_path / "minigrid-run"
+    train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
+                      TrainingData(frames, labels, ("CollectRedKey",)), minigrid, show_progress=False)
+    # given directly as --classifiers
+    result = hyp("montezuma-policy", "--classifiers", str(minigrid), "--out", str(tmp_path / "p"), "--quiet")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "minigrid" in lines[0] and "montezuma-classifier" in lines[0], result.stderr
+    # or as the run behind a cell of a classifier experiment
+    copy = tmp_path / "mzc"
+    shutil.copytree(classifier_experiment, copy)
+    shutil.rmtree(copy / "classifiers" / "n1-cnn-s0")
+    shutil.copytree(minigrid, copy / "classifiers" / "n1-cnn-s0")
+    with pytest.raises(HypError) as info:
+        run_montezuma_policy(_config(copy, tmp_path / "q"))
+    message = str(info.value)
+    assert "minigrid" in message and "montezuma" in message and "\n" not in message
+
+
+def test_bad_input_is_one_line(classifier_experiment: Path, tmp_path: Path) -> None:
+    cases = [(dict(ladders=(99,)), "unknown ladder 99"),
+             (dict(seeds=(5,)), "no finished cell for cnn, seed 5"),
+             (dict(figure4_ladder=3), "figure 4 ladder 3 is not one of this run's ladders (0, 11)"),
+             (dict(scale="huge"), "unknown scale 'huge'"),
+             (dict(methods=("dbat",)), "unknown method 'dbat'"),
+             (dict(classifiers=tmp_path), "not a `hyp montezuma-classifier` run folder")]
+    for overrides, words in cases:
+        config = _config(classifier_experiment, tmp_path / "out")
+        for key, value in overrides.items():
+            setattr(config, key, value)
+        with pytest.raises(HypError) as info:
+            run_montezuma_policy(config)
+        assert words in str(info.value) and "\n" not in str(info.value), (overrides, info.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_figure4_shows_a_ladder_whose_base_room_was_never_trained_on() -> None:
+    cell = montezuma_policy.Cell("cnn", 0, 1, (1,), 0, "classifiers/x", 0)
+    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(11, 0)), [cell]) == 11
+    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(0,)), [cell]) == 0
+    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(11, 0), figure4_ladder=0),
+                                           [cell]) == 0
+
+
+def test_scales_follow_the_paper() -> None:
+    paper = SCALES["paper"]
+    assert paper.steps == 300_000 and paper.epsilon_decay_steps == 400_000
+    assert paper.executions == 100 and paper.ladders is None and paper.room_counts is None
+    demo = SCALES["demo"]
+    assert demo.epsilon_decay_steps * 3 == pytest.approx(demo.steps * 4, abs=3)
+    assert montezuma_policy.MontezumaPolicyConfig(scale="paper").dqn().epsilon_decay_steps == 400_000
