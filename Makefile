@@ -33,20 +33,23 @@ MG_SEEDS := 0 1 2 3 4 5 6 7 8 9
 MG_STEPS := 200000
 MG_PRESET := minigrid
 MG_JOBS := 1
+MG_CLS_MIN := 12
 else
 MG_SEEDS := 0 1
 MG_STEPS := 25000
 MG_PRESET := minigrid-demo
 MG_JOBS := $(JOBS)
+MG_CLS_MIN := 2
 endif
 MG_RUNS := runs/minigrid-$(SCALE)
-# measured: ~265 agent env steps/s per single-thread process on a 2-core x86_64 machine
+# measured on a 2-core x86_64 machine: ~265 agent env steps/s per single-thread process;
+# minutes per classifier run (3 methods per seed): ~2 with the small CNN, ~12 (estimated) Nature CNN
 MG_RATE := 265
 
 minigrid: $(STAMP)
 	@n=$$(echo $(MG_SEEDS) | wc -w); steps=$$((n * 6 * $(MG_STEPS))); \
 	  echo "minigrid SCALE=$(SCALE): $$n seeds x 6 methods x $(MG_STEPS) steps = $$steps agent steps;" \
-	       "estimated $$((steps / $(MG_RATE) / $(MG_JOBS) / 60 + n * 3)) min on a 2-core machine"
+	       "estimated $$((steps / $(MG_RATE) / $(MG_JOBS) / 60 + n * 3 * $(MG_CLS_MIN) / $(MG_JOBS))) min on a 2-core machine"
 	$(HYP) collect minigrid --seeds 0 --out $(DATA)/doormultikey-labeled.h5 --force --quiet
 	$(HYP) collect minigrid --seeds 1,2 --unlabeled --out $(DATA)/doormultikey-unlabeled.h5 --force --quiet
 	$(HYP) collect minigrid --seeds 3-9 --unlabeled --out $(DATA)/doormultikey-test.h5 --force --quiet
