@@ -147,6 +147,90 @@ def collect_montezuma_cmd(
     out.print(f"wrote {result.path} ({len(ds)} states)")
 
 
+@app.command("train-classifiers")
+def train_classifiers_cmd(
+    labeled: Annotated[Optional[list[Path]], typer.Option(
+        help="Labeled dataset(s) from `hyp collect` (repeat the option for several).")] = None,
+    unlabeled: Annotated[Optional[list[Path]], typer.Option(
+        help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
+    subgoal: Annotated[Optional[str], typer.Option(
+        help="A subgoal, a comma-separated list, or 'all'. (default: all)")] = None,
+    method: Annotated[Optional[str], typer.Option(
+        help="cnn, standard, divdis or dbat. (default: divdis)")] = None,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Seed of init and batches. (default: 0)")] = None,
+    out_path: Annotated[Optional[Path], typer.Option(
+        "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
+    preset: Annotated[Optional[str], typer.Option(
+        help="Packaged preset name (minigrid, minigrid-demo, montezuma) or a YAML file. "
+             "(default: the data's domain)")] = None,
+    arch: Annotated[Optional[str], typer.Option(help="nature (the paper's) or small.")] = None,
+    members: Annotated[Optional[int], typer.Option(help="Members per subgoal (k).")] = None,
+    lr: Annotated[Optional[float], typer.Option(help="Adam learning rate.")] = None,
+    diversity_weight: Annotated[Optional[float], typer.Option(
+        help="Weight of the DivDis (or D-BAT) diversity term.")] = None,
+    l2: Annotated[Optional[float], typer.Option(help="L2 regularisation (Adam weight_decay).")] = None,
+    batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
+    unlabeled_batch_size: Annotated[Optional[int], typer.Option(
+        help="Unlabeled samples per step.")] = None,
+    epochs: Annotated[Optional[int], typer.Option(
+        help="Passes over the labeled data (dbat: per member).")] = None,
+    class_weights: Annotated[Optional[str], typer.Option(help="balanced or none.")] = None,
+    threads: Annotated[Optional[int], typer.Option(help="torch threads. (default: torch's)")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue the run in --out from its last epoch checkpoint.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing run in --out.")] = False,
+    print_config: Annotated[bool, typer.Option(
+        "--print-config", help="Print the resolved config as YAML (a preset to copy) and exit.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
+    from hypcli.classifiers.commands import train_command
+
+    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight, l2=l2,
+                     batch_size=batch_size, unlabeled_batch_size=unlabeled_batch_size,
+                     epochs=epochs, class_weights=class_weights, threads=threads)
+    train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,
+                  method=method, seed=seed, out=out_path, preset=preset, overrides=overrides,
+                  resume=resume, force=force, quiet=quiet, print_config=print_config, console=out)
+
+
+@app.command("eval-classifiers")
+def eval_classifiers_cmd(
+    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
+    data: Annotated[list[Path], typer.Option(help="Dataset(s) to evaluate on (repeat for several).")],
+    json_out: Annotated[Optional[Path], typer.Option(
+        "--json", help="JSON output. (default: RUN/eval/<data stems>.json)")] = None,
+    best_by: Annotated[str, typer.Option(
+        help="Metric that picks the best member: accuracy, balanced_accuracy, precision, recall.")]
+        = "accuracy",
+    threshold: Annotated[float, typer.Option(help="Probability above which a member says 'holds'.")]
+        = 0.5,
+) -> None:
+    """Accuracy, balanced accuracy, precision and recall per member, dataset and subgoal."""
+    from hypcli.classifiers.commands import eval_command
+
+    eval_command(run, data, json_out, best_by, threshold, out)
+
+
+@app.command("saliency")
+def saliency_cmd(
+    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
+    data: Annotated[Path, typer.Option(help="Dataset to draw examples from.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the PNGs.")] = Path("saliency"),
+    subgoal: Annotated[Optional[str], typer.Option(
+        help="Subgoal(s), comma-separated, or all. (default: all)")] = None,
+    num: Annotated[int, typer.Option(min=1, help="Examples per subgoal, half positive.")] = 6,
+    indices: Annotated[Optional[str], typer.Option(help="Explicit sample indices, e.g. 0,5,17.")] = None,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the example choice.")] = 0,
+    smooth: Annotated[float, typer.Option(
+        help="Gaussian blur (pixels) of the drawn maps; 0 draws raw gradients.")] = 1.5,
+) -> None:
+    """Input-gradient saliency of every member (red raises, blue lowers p(subgoal holds))."""
+    from hypcli.classifiers.commands import saliency_cmd as run_saliency
+
+    run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
+
+
 @app.command("train-options")
 def train_options_cmd(
     out_path: Annotated[Path, typer.Option("--out", help="Output folder.")],
@@ -258,90 +342,6 @@ def plot_cmd(
                   f"+- {row['final_se']:.3f} over {row['runs']} runs")
     for path in paths:
         out.print(f"wrote {path}")
-
-
-@app.command("train-classifiers")
-def train_classifiers_cmd(
-    labeled: Annotated[Optional[list[Path]], typer.Option(
-        help="Labeled dataset(s) from `hyp collect` (repeat the option for several).")] = None,
-    unlabeled: Annotated[Optional[list[Path]], typer.Option(
-        help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
-    subgoal: Annotated[Optional[str], typer.Option(
-        help="A subgoal, a comma-separated list, or 'all'. (default: all)")] = None,
-    method: Annotated[Optional[str], typer.Option(
-        help="cnn, standard, divdis or dbat. (default: divdis)")] = None,
-    seed: Annotated[Optional[int], typer.Option(min=0, help="Seed of init and batches. (default: 0)")] = None,
-    out_path: Annotated[Optional[Path], typer.Option(
-        "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
-    preset: Annotated[Optional[str], typer.Option(
-        help="Packaged preset name (minigrid, minigrid-demo, montezuma) or a YAML file. "
-             "(default: the data's domain)")] = None,
-    arch: Annotated[Optional[str], typer.Option(help="nature (the paper's) or small.")] = None,
-    members: Annotated[Optional[int], typer.Option(help="Members per subgoal (k).")] = None,
-    lr: Annotated[Optional[float], typer.Option(help="Adam learning rate.")] = None,
-    diversity_weight: Annotated[Optional[float], typer.Option(
-        help="Weight of the DivDis (or D-BAT) diversity term.")] = None,
-    l2: Annotated[Optional[float], typer.Option(help="L2 regularisation (Adam weight_decay).")] = None,
-    batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
-    unlabeled_batch_size: Annotated[Optional[int], typer.Option(
-        help="Unlabeled samples per step.")] = None,
-    epochs: Annotated[Optional[int], typer.Option(
-        help="Passes over the labeled data (dbat: per member).")] = None,
-    class_weights: Annotated[Optional[str], typer.Option(help="balanced or none.")] = None,
-    threads: Annotated[Optional[int], typer.Option(help="torch threads. (default: torch's)")] = None,
-    resume: Annotated[bool, typer.Option(
-        "--resume", help="Continue the run in --out from its last epoch checkpoint.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace an existing run in --out.")] = False,
-    print_config: Annotated[bool, typer.Option(
-        "--print-config", help="Print the resolved config as YAML (a preset to copy) and exit.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-) -> None:
-    """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
-    from hypcli.classifiers.commands import train_command
-
-    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight, l2=l2,
-                     batch_size=batch_size, unlabeled_batch_size=unlabeled_batch_size,
-                     epochs=epochs, class_weights=class_weights, threads=threads)
-    train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,
-                  method=method, seed=seed, out=out_path, preset=preset, overrides=overrides,
-                  resume=resume, force=force, quiet=quiet, print_config=print_config, console=out)
-
-
-@app.command("eval-classifiers")
-def eval_classifiers_cmd(
-    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
-    data: Annotated[list[Path], typer.Option(help="Dataset(s) to evaluate on (repeat for several).")],
-    json_out: Annotated[Optional[Path], typer.Option(
-        "--json", help="JSON output. (default: RUN/eval/<data stems>.json)")] = None,
-    best_by: Annotated[str, typer.Option(
-        help="Metric that picks the best member: accuracy, balanced_accuracy, precision, recall.")]
-        = "accuracy",
-    threshold: Annotated[float, typer.Option(help="Probability above which a member says 'holds'.")]
-        = 0.5,
-) -> None:
-    """Accuracy, balanced accuracy, precision and recall per member, dataset and subgoal."""
-    from hypcli.classifiers.commands import eval_command
-
-    eval_command(run, data, json_out, best_by, threshold, out)
-
-
-@app.command("saliency")
-def saliency_cmd(
-    run: Annotated[Path, typer.Argument(help="A classifier run folder.")],
-    data: Annotated[Path, typer.Option(help="Dataset to draw examples from.")],
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the PNGs.")] = Path("saliency"),
-    subgoal: Annotated[Optional[str], typer.Option(
-        help="Subgoal(s), comma-separated, or all. (default: all)")] = None,
-    num: Annotated[int, typer.Option(min=1, help="Examples per subgoal, half positive.")] = 6,
-    indices: Annotated[Optional[str], typer.Option(help="Explicit sample indices, e.g. 0,5,17.")] = None,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of the example choice.")] = 0,
-    smooth: Annotated[float, typer.Option(
-        help="Gaussian blur (pixels) of the drawn maps; 0 draws raw gradients.")] = 1.5,
-) -> None:
-    """Input-gradient saliency of every member (red raises, blue lowers p(subgoal holds))."""
-    from hypcli.classifiers.commands import saliency_cmd as run_saliency
-
-    run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
 
 
 @app.command("montezuma-classifier")
