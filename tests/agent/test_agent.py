@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from hypcli.agent import AgentConfig, HierarchicalAgent, PPOConfig, Records, run_agent
+from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError

@@ -15,7 +15,7 @@ import yaml
 
 from hypcli.classifiers import (ClassifierConfig, load_classifier_run, load_training_data,
                                 resolve_config, train_classifiers)
-from hypcli.classifiers.run import sha256
+from hypcli.provenance import sha256
 from hypcli.errors import HypError
 from synthetic_ambiguous import ambiguous_data
 

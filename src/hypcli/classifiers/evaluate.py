@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from hypcli.classifiers.run import ClassifierRun, sha256, write_json
+from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
-from hypcli.provenance import provenance
+from hypcli.provenance import provenance, sha256, write_json
 
 METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
 

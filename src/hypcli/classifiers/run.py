@@ -16,7 +16,6 @@ leaves a half-written checkpoint, model or record.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import pickle
 import zipfile
@@ -30,7 +29,7 @@ import yaml
 from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.model import ARCHS, EnsembleCNN
 from hypcli.errors import HypError
-from hypcli.provenance import atomic_path
+from hypcli.provenance import atomic_path, write_text
 
 RUN_FORMAT = "hypcli.classifiers.run"
 MODEL_FORMAT = "hypcli.classifiers.model"
@@ -45,15 +44,6 @@ INFERENCE_BATCH = 64  # frames per forward pass: activations of all members stay
 
 # -- atomic writes ----------------------------------------------------------------------------
 
-def write_text(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
-
-
-def write_json(path: Path, record: Any) -> None:
-    write_text(path, json.dumps(record, indent=2, sort_keys=True) + "\n")
-
-
 def write_yaml(path: Path, record: Any) -> None:
     write_text(path, yaml.safe_dump(record, sort_keys=False))
 
@@ -61,14 +51,6 @@ def write_yaml(path: Path, record: Any) -> None:
 def save_torch(path: Path, obj: Any) -> None:
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)
-
-
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 # -- reading --------------------------------------------------------------------------------

@@ -40,11 +40,10 @@ from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_F
                                     METRICS_FILE, MODEL_FILE, MODEL_FORMAT, PROVENANCE_FILE,
                                     RUN_FILE, RUN_FORMAT, RUN_SCHEMA_VERSION, ClassifierRun,
                                     load_classifier_run, load_torch, member_names, read_config,
-                                    read_run_record, save_torch, sha256, write_json, write_text,
-                                    write_yaml)
+                                    read_run_record, save_torch, write_yaml)
 from hypcli.errors import HypError
 from hypcli.progress import progress_bar
-from hypcli.provenance import provenance
+from hypcli.provenance import provenance, sha256, write_json, write_text
 
 
 @dataclass

@@ -46,7 +46,7 @@ from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, ROOM_ORDER
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError
 from hypcli.progress import console, progress_bar
-from hypcli.provenance import atomic_path, provenance
+from hypcli.provenance import atomic_path, provenance, sha256, write_json
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
 EXPERIMENT_VERSION = 1
@@ -200,11 +200,6 @@ def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int
 
 # -- the run folder -------------------------------------------------------------------------
 
-def _write_json(path: Path, record: Any) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-
-
 def _prepare_folder(config: MontezumaClassifierConfig) -> None:
     """Create the folder, or check that it holds this experiment with the same settings."""
     out = Path(config.out)
@@ -229,7 +224,7 @@ def _prepare_folder(config: MontezumaClassifierConfig) -> None:
                            f"{new.get(key)!r}; pass --force to start over or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     if not record_path.is_file():
-        _write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
+        write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
                                   "settings": settings(config), "provenance": provenance()})
 
 
@@ -283,8 +278,6 @@ def collect_data(config: MontezumaClassifierConfig,
 
 @functools.lru_cache(maxsize=8)
 def _sha256(path: str, _mtime_ns: int) -> str:
-    from hypcli.classifiers.run import sha256
-
     return sha256(Path(path))
 
 
@@ -546,7 +539,7 @@ def run_montezuma_classifier(config: MontezumaClassifierConfig) -> Path:
                                   lambda: progress.update(epoch_task, advance=1))
                 row = _cell_row(cell, run, data, epochs, steps, str(folder.relative_to(out)))
                 row["cell_seconds"] = round(time.perf_counter() - start, 3)
-                _write_json(out / "cells" / f"{cell.key}.json", row)
+                write_json(out / "cells" / f"{cell.key}.json", row)
                 progress.update(overall, advance=1)
     rows = [_read_cell(out / "cells" / f"{c.key}.json", c) for c in cells]
     write_results(config, [r for r in rows if r is not None])
@@ -593,7 +586,7 @@ def write_results(config: MontezumaClassifierConfig, rows: list[dict[str, Any]])
         tmp.write_text(text.getvalue())
     eval_file = open_dataset(out / "data" / "eval.h5", load_observations=False)
     negatives = float((eval_file.labels[SUBGOAL] == 0).mean())
-    _write_json(out / "results.json", {
+    write_json(out / "results.json", {
         "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
         "seeds": list(config.seeds), "methods": list(config.methods),
         "settings": settings(config), "majority_accuracy": negatives,

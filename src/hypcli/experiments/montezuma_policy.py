@@ -55,7 +55,7 @@ from hypcli.envs.montezuma import NUM_ACTIONS, START_LIVES, STACK, MontezumaSim
 from hypcli.errors import HypError
 from hypcli.options.option import DQNConfig
 from hypcli.progress import console, progress_bar
-from hypcli.provenance import atomic_path, provenance
+from hypcli.provenance import atomic_path, provenance, write_json
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
 EXPERIMENT_VERSION = 1
@@ -452,17 +452,6 @@ def run_cell(cell: Cell, classifiers: Path, scale: PolicyScale, dqn: DQNConfig, 
 
 # -- the run folder -------------------------------------------------------------------------
 
-def _write_json(path: Path, record: Any) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(record, indent=2, sort_keys=True, default=_json_default) + "\n")
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.integer, np.bool_)):
-        return value.item()
-    raise TypeError(f"cannot store {type(value).__name__}")
-
-
 GRID_KEYS = ("seeds", "room_counts", "ladders")
 
 
@@ -487,7 +476,7 @@ def _prepare_folder(config: MontezumaPolicyConfig, classifier_record: dict[str, 
                                    f"{new.get(key)!r}; pass --force to start over or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     if not record_path.is_file():
-        _write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
+        write_json(record_path, {"format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
                                   "settings": settings(config),
                                   "classifier_experiment": {
                                       "settings": classifier_record.get("settings"),
@@ -561,7 +550,7 @@ def run_montezuma_policy(config: MontezumaPolicyConfig) -> Path:
                     progress.reset(steps_task, total=scale.steps)
                     row = run_cell(cell, config.classifiers, scale, dqn, sim,
                                    lambda n: progress.update(steps_task, advance=n))
-                    _write_json(out / "cells" / f"{cell.key}.json", row)
+                    write_json(out / "cells" / f"{cell.key}.json", row)
                     progress.update(overall, advance=1)
         rows = [r for r in (_read_cell(out / "cells" / f"{c.key}.json", c) for c in grid) if r]
         write_results(config, rows)
@@ -623,7 +612,7 @@ def write_results(config: MontezumaPolicyConfig, rows: list[dict[str, Any]]) -> 
     _csv(out / "terminations.csv", TERMINATION_COLUMNS,
          [{**{k: r[k] for k in ("method", "seed", "n_rooms", "ladder", "target_room")}, **e}
           for r in rows for e in r["executions"]])
-    _write_json(out / "results.json", {
+    write_json(out / "results.json", {
         "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION, "seeds": list(config.seeds or ()),
         "methods": list(config.methods or ()), "settings": settings(config), "cells": rows,
         "summary": summarize(rows), "provenance": provenance()})
