@@ -241,6 +241,9 @@ def train_options_cmd(
     seed: Annotated[int, typer.Option(min=0, help="Seed of networks, exploration and replay.")] = 0,
     timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = 50,
     eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation executions per option.")] = 100,
+    chain_starts: Annotated[float, typer.Option(min=0.0, max=1.0, help=(
+        "Fraction of training executions that start where an option of another subgoal fired "
+        "(the rest start at the task's start state)."))] = 0.5,
     subgoals: Annotated[Optional[str], typer.Option(help="Comma-separated subset of subgoals.")] = None,
     epsilon_decay_steps: Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")] = 8_000,
     replay_start_size: Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")] = 1_000,
@@ -259,7 +262,8 @@ def train_options_cmd(
     torch.set_num_threads(threads)
     names = tuple(s.strip() for s in subgoals.split(",")) if subgoals else None
     config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
-                                seed=seed, timeout=timeout, eval_episodes=eval_episodes, subgoals=names,
+                                seed=seed, timeout=timeout, eval_episodes=eval_episodes,
+                                chain_starts=chain_starts, subgoals=names,
                                 dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
                                               replay_start_size=replay_start_size,
                                               target_update_interval=target_update_interval), force=force)

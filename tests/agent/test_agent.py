@@ -16,7 +16,7 @@ from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
-from hypcli.options import DQNConfig
+from hypcli.options import DQNConfig, TrainOptionsConfig, run_train_options
 from hypcli.options.pfrl_util import import_pfrl
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -43,6 +43,20 @@ def test_ppo_over_options_learns_the_sequence() -> None:
     first, last = episodes[:20], episodes[-20:]
     assert np.mean([e[3] for e in last]) < np.mean([e[3] for e in first]) / 2  # fewer decisions
     assert np.mean([e[1] for e in last]) > 0.85  # reaches the goal quickly (optimum ~0.95)
+
+
+def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) -> None:
+    """End to end: `train-options` learns ground-truth DQN options, then PPO over them solves
+    a 6x6 task (optimum ~0.95: the goal ~15 steps away, reward 1 - 0.9 * steps / 100)."""
+    dqn = DQNConfig(epsilon_decay_steps=1500, target_update_interval=200)
+    options = run_train_options(TrainOptionsConfig(out=tmp_path / "opts", task_seed=3, grid_size=6, steps=2000,
+                                                   timeout=20, eval_episodes=10, dqn=dqn), show_progress=False)
+    run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=8000,
+                                timeout=20, max_episode_steps=100, options_dir=options / "options",
+                                checkpoint=False, dqn=dqn), show_progress=False)
+    episodes = json.loads((run / "records.json").read_text())["episodes"]
+    assert np.mean([e[1] for e in episodes[:20]]) < 0.5
+    assert json.loads((run / "run.json").read_text())["summary"]["final_mean_reward"] > 0.85
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from hypcli.errors import HypError
 from hypcli.options import (DQNConfig, Option, PredicateTermination, TrainOptionsConfig,
                             classifier_terminations, run_train_options)
 from hypcli.options.pfrl_util import import_pfrl
-from hypcli.options.train import evaluate_option, load_options, make_options, train_option
+from hypcli.options.train import evaluate_option, load_options, make_options, train_options
 
 FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200, target_update_interval=200)
 
@@ -75,7 +75,7 @@ def test_option_learns_collect_red_key() -> None:
     env = DoorMultiKeyEnv(task_seed=0)
     env.reset()
     option = Option(PredicateTermination("CollectRedKey", env.layout), FAST_DQN, 7, env.renderer, 20)
-    train_option(option, env, 3000)
+    train_options([option], env, 3000, chain_starts=0.5, rng=np.random.default_rng(0))
     ev = evaluate_option(option, env, 100, 0.05, np.random.default_rng(0))
     assert ev["fired"].mean() >= 0.8
     assert (ev["truth"] == ev["fired"]).all()  # a perfect hypothesis fires exactly on the truth
@@ -85,6 +85,27 @@ def test_option_learns_collect_red_key() -> None:
     item = replay.memory.data[0][0]
     assert item["state"].dtype == np.int16 and item["state"].shape == (STATE_SIZE,)
     assert len(pickle.dumps(list(replay.memory.data))) / len(replay) < 1024
+
+
+def test_chained_starts_begin_where_other_subgoals_fired() -> None:
+    """OpenRedDoor's executions start where CollectRedKey fired, holding the red key, and never
+    where a hypothesis of its own subgoal did; without chaining all start at the start state."""
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    for fraction in (0.5, 0.0):
+        import_pfrl().utils.set_random_seed(0)
+        options = make_options([PredicateTermination(s, env.layout) for s in ("CollectRedKey", "OpenRedDoor")],
+                               DQNConfig(replay_start_size=50), env.renderer, 10)
+        starts: list[np.ndarray] = []
+        original = options[1].execute
+        options[1].execute = lambda e, state, **kw: starts.append(state.copy()) or original(e, state, **kw)
+        train_options(options, env, 2500, chain_starts=fraction, rng=np.random.default_rng(0))
+        at_start = np.array([(s == env.layout.start_state()).all() for s in starts])
+        holding_red = np.array([s[3] == 0 for s in starts])
+        if fraction:
+            assert 0.3 < (~at_start).mean() < 0.7 and (holding_red == ~at_start).all()
+        else:
+            assert at_start.all()
 
 
 def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
@@ -103,6 +124,7 @@ def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
     terms = [PredicateTermination(s, env.layout) for s in ("CollectRedKey", "GoToGoal")]
     fresh = make_options(terms, DQNConfig(), env.renderer, 10)
     load_options(fresh, out / "options")
+    assert [o.agent.t for o in fresh] == [300, 300]  # exploration resumes where training left it
     with pytest.raises(HypError, match="do not match"):
         load_options(fresh[::-1], out / "options")
     with pytest.raises(HypError, match="exists"):

@@ -1,9 +1,14 @@
 """`hyp train-options`: train one option per hypothesis of a classifier run in one task.
 
-Each option learns from the task's start state on its own pseudo-reward for `steps` env
-steps, then is evaluated over `eval_episodes` executions from the start state, recording
-where it stopped, whether the ground-truth predicate of its subgoal held there and how many
-steps it took.
+Each option learns on its own pseudo-reward for `steps` env steps, then is evaluated over
+`eval_episodes` executions from the start state, recording where it stopped, whether the
+ground-truth predicate of its subgoal held there and how many steps it took.
+
+Options train round-robin. An execution begins at the task's start state or, with
+probability `chain_starts`, at a state where an option of another subgoal has fired: the
+states a hierarchical agent calls it from (OpenRedDoor right after a key was collected).
+From the start state alone, an option whose subgoal needs another one first (OpenRedDoor
+needs the red key) almost never sees its reward.
 """
 
 from __future__ import annotations
@@ -11,12 +16,13 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from collections import deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
@@ -60,23 +66,29 @@ def save_options(options: list[Option], directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     for i, option in enumerate(options):
         option.save(directory / str(i))
-    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout}
-             for i, o in enumerate(options)]
+    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout,
+              "steps": int(o.agent.t)} for i, o in enumerate(options)]
     with atomic_path(directory / "options.json") as tmp:
         tmp.write_text(json.dumps(table, indent=1))
 
 
 def load_options(options: list[Option], directory: Path) -> None:
-    """Load DQN weights saved by `save_options`; the option names must match one to one."""
+    """Load DQN weights saved by `save_options`; the option names must match one to one.
+
+    Each option's step count comes back too, so exploration goes on from where training
+    left it instead of restarting at epsilon 1.
+    """
     index = Path(directory) / "options.json"
     if not index.is_file():
         raise HypError(f"{directory} holds no options (no options.json)")
-    names = [row["name"] for row in json.loads(index.read_text())]
+    rows = json.loads(index.read_text())
+    names = [row["name"] for row in rows]
     if names != [o.name for o in options]:
         raise HypError(f"the options in {directory} ({', '.join(names)}) do not match "
                        f"({', '.join(o.name for o in options)})")
-    for i, option in enumerate(options):
+    for i, (option, row) in enumerate(zip(options, rows)):
         option.load(Path(directory) / str(i))
+        option.agent.t = int(row.get("steps", 0))
 
 
 @dataclass
@@ -91,20 +103,44 @@ class TrainOptionsConfig:
     timeout: int = 50
     eval_episodes: int = 100
     eval_epsilon: float = 0.05
+    chain_starts: float = 0.5
     subgoals: tuple[str, ...] | None = None
     grid_size: int = 8
     dqn: DQNConfig = field(default_factory=DQNConfig)
     force: bool = False
 
 
-def train_option(option: Option, env: DoorMultiKeyEnv, steps: int) -> int:
-    """Train from the task's start state for `steps` env steps; returns the executions run."""
-    done, runs = 0, 0
-    while done < steps:
-        env.reset()
-        done += option.execute(env, env.get_state(), learn=True, max_steps=steps - done).steps
-        runs += 1
-    return runs
+ROUND_STEPS = 1000
+"""Env steps each option trains per round-robin round."""
+
+FIRED_MEMORY = 200
+"""Recent states where an option fired, kept as chained starts for the other subgoals."""
+
+
+def train_options(options: list[Option], env: DoorMultiKeyEnv, steps: int, chain_starts: float,
+                  rng: np.random.Generator, on_round: Callable[[int], None] | None = None) -> None:
+    """Train every option for `steps` env steps, round-robin, with chained starts (see module doc).
+
+    `on_round(steps)` is told the env steps of each finished round.
+    """
+    fired: list[deque[np.ndarray]] = [deque(maxlen=FIRED_MEMORY) for _ in options]
+    done = [0] * len(options)
+    while min(done) < steps:
+        for k, option in enumerate(options):
+            target = min(steps, done[k] + ROUND_STEPS)
+            before = done[k]
+            starts = [s for j, f in enumerate(fired)
+                      if options[j].termination.subgoal != option.termination.subgoal for s in f]
+            while done[k] < target:
+                env.reset()
+                if starts and rng.random() < chain_starts:
+                    env.set_state(starts[int(rng.integers(len(starts)))])
+                ex = option.execute(env, env.get_state(), learn=True, max_steps=target - done[k])
+                done[k] += ex.steps
+                if ex.fired and not ex.task_terminated:
+                    fired[k].append(ex.state)
+            if on_round is not None:
+                on_round(done[k] - before)
 
 
 def evaluate_option(option: Option, env: DoorMultiKeyEnv, episodes: int, epsilon: float,
@@ -140,6 +176,8 @@ def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) ->
         raise HypError(f"{out} exists; pass --force to overwrite it")
     if config.steps < 1 or config.eval_episodes < 1 or config.timeout < 1:
         raise HypError("steps, eval episodes and timeout must be positive")
+    if not 0.0 <= config.chain_starts <= 1.0:
+        raise HypError(f"chain starts must be a fraction in [0, 1], not {config.chain_starts}")
     pfrl = import_pfrl()
     pfrl.utils.set_random_seed(config.seed)
     env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size)
@@ -147,15 +185,12 @@ def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) ->
     terminations, method = load_terminations(config.classifiers, env.renderer, config.subgoals)
     options = make_options(terminations, config.dqn, env.renderer, config.timeout)
     rng = np.random.default_rng(config.seed)
-    evals = []
     with progress_bar(show_progress) as bar:
-        task = bar.add_task("train options", total=len(options) * config.steps)
-        for option in options:
-            bar.update(task, info=option.name)
-            torch.manual_seed(config.seed)
-            train_option(option, env, config.steps)
-            evals.append(evaluate_option(option, env, config.eval_episodes, config.eval_epsilon, rng))
-            bar.advance(task, config.steps)
+        task = bar.add_task(f"train {len(options)} options", total=len(options) * config.steps)
+        train_options(options, env, config.steps, config.chain_starts, rng,
+                      on_round=lambda n: bar.advance(task, n))
+        bar.update(task, info="evaluating")
+        evals = [evaluate_option(o, env, config.eval_episodes, config.eval_epsilon, rng) for o in options]
     names = [o.name for o in options]
     table = summarize(names, evals)
     staging = out.with_name(f"{out.name}.tmp-staging")
