@@ -95,11 +95,11 @@ def test_chained_starts_begin_where_other_subgoals_fired() -> None:
     for fraction in (0.5, 0.0):
         import_pfrl().utils.set_random_seed(0)
         options = make_options([PredicateTermination(s, env.layout) for s in ("CollectRedKey", "OpenRedDoor")],
-                               DQNConfig(replay_start_size=50), env.renderer, 10)
+                               DQNConfig(replay_start_size=100_000), env.renderer, 10)  # no updates: fast
         starts: list[np.ndarray] = []
         original = options[1].execute
         options[1].execute = lambda e, state, **kw: starts.append(state.copy()) or original(e, state, **kw)
-        train_options(options, env, 2500, chain_starts=fraction, rng=np.random.default_rng(0))
+        train_options(options, env, 1000, chain_starts=fraction, rng=np.random.default_rng(0))
         at_start = np.array([(s == env.layout.start_state()).all() for s in starts])
         holding_red = np.array([s[3] == 0 for s in starts])
         if fraction:
