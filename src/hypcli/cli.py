@@ -248,7 +248,8 @@ def train_options_cmd(
     epsilon_decay_steps: Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")] = 8_000,
     replay_start_size: Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")] = 1_000,
     target_update_interval: Annotated[int, typer.Option(
-        min=1, help="DQN target sync interval; a multiple of the update interval 4 (paper: 10 -> 8).")] = 8,
+        min=1, help="DQN target sync interval, a multiple of the update interval 4 (paper: 10; "
+                    "8 and 12 measured unstable).")] = 200,
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -299,7 +300,8 @@ def run_agent_cmd(
     epsilon_decay_steps: Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")] = 8_000,
     replay_start_size: Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")] = 1_000,
     target_update_interval: Annotated[int, typer.Option(
-        min=1, help="DQN target sync interval; a multiple of the update interval 4 (paper: 10 -> 8).")] = 8,
+        min=1, help="DQN target sync interval, a multiple of the update interval 4 (paper: 10; "
+                    "8 and 12 measured unstable).")] = 200,
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out up to --steps.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,

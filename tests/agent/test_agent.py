@@ -48,7 +48,7 @@ def test_ppo_over_options_learns_the_sequence() -> None:
 def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) -> None:
     """End to end: `train-options` learns ground-truth DQN options, then PPO over them solves
     a 6x6 task (optimum ~0.95: the goal ~15 steps away, reward 1 - 0.9 * steps / 100)."""
-    dqn = DQNConfig(epsilon_decay_steps=1500, target_update_interval=200)
+    dqn = DQNConfig(epsilon_decay_steps=1500)
     options = run_train_options(TrainOptionsConfig(out=tmp_path / "opts", task_seed=3, grid_size=6, steps=2000,
                                                    timeout=20, eval_episodes=10, dqn=dqn), show_progress=False)
     run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=8000,

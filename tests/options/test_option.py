@@ -17,7 +17,7 @@ from hypcli.options import (DQNConfig, Option, PredicateTermination, TrainOption
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.train import evaluate_option, load_options, make_options, train_options
 
-FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200, target_update_interval=200)
+FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200)
 
 
 class FakeRun:

@@ -22,22 +22,21 @@ from hypcli.options.termination import Termination
 
 @dataclass
 class DQNConfig:
-    """pfrl DQN settings; the defaults are the paper's MiniGrid preset.
+    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for one deviation.
 
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
-    which pfrl requires; 8 is the nearest legal value below it and is used instead
-    (12 is as near; the shorter interval keeps the target at least as fresh as the paper's).
-    Measured here: so short a target interval makes the greedy policy flip between nearly
-    equal Q-values from one update to the next. On CollectRedKey (8x8, task 0, lr 1e-3, 3000
-    steps) 8 reached at most 10% evaluation success in 3 seeds, 200 reached 100% in all 3, so
-    the tests use 200; at the paper's lr, 5000 steps, 8 succeeded in 2 of 3 seeds.
+    which pfrl requires. The nearest legal values (8, 12) are not sound here: so short an
+    interval makes the greedy policy flip between nearly equal Q-values from one update to
+    the next. Measured chain success (CollectRedKey -> OpenRedDoor -> GoToGoal, ground-truth
+    options, 6x6 task 3, 2000 steps each, 4 seeds): 2 of 4 seeds failed at 8, 1 of 4 at 40,
+    none at 200 (0.88-1.00). So the default is 200. Montezuma keeps 8 (not re-measured there).
     """
 
     lr: float = 2.5e-4
     gamma: float = 0.9
     batch_size: int = 32
     update_interval: int = 4
-    target_update_interval: int = 8
+    target_update_interval: int = 200
     replay_size: int = 100_000
     replay_start_size: int = 1_000
     epsilon_start: float = 1.0
@@ -47,8 +46,11 @@ class DQNConfig:
 
     @classmethod
     def preset(cls, domain: str) -> DQNConfig:
-        """The paper's presets: MiniGrid decays epsilon over 8e3 steps, Montezuma over 4e5."""
-        return cls(epsilon_decay_steps=400_000) if domain == "montezuma" else cls()
+        """The paper's presets: MiniGrid decays epsilon over 8e3 steps, Montezuma over 4e5 (and
+        keeps the target interval 8 its results were measured with)."""
+        if domain == "montezuma":
+            return cls(epsilon_decay_steps=400_000, target_update_interval=8)
+        return cls()
 
 
 def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
