@@ -8,7 +8,10 @@ Parts, each in its own process so that peak RSS is its own:
              hypotheses per subgoal standing in for a 3-member ensemble)
   replay-15  15 option replays filled to the paper's 1e5 transitions each: peak RSS
 Rates are env steps per CPU second of the process (the machine is shared, so CPU time is
-the steadier figure); wall-clock rates in brackets. Run: .venv/bin/python benchmarks/bench_agent.py
+the steadier figure); wall-clock rates in brackets. The three rate parts run interleaved for
+ROUNDS rounds (sb3, flat, agent, sb3, ...), so a change in machine load hits all of them;
+the figures are medians over rounds, and the ratio range shows the spread.
+Run: .venv/bin/python benchmarks/bench_agent.py
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from common import machine_line  # noqa: E402
 
-STEPS, WARMUP, REPLAY, TASK = 3000, 500, 100_000, 3
+STEPS, WARMUP, REPLAY, TASK, ROUNDS = 3000, 500, 100_000, 3, 3
 
 
 def peak_rss_mb() -> float:
@@ -147,6 +150,14 @@ def part_replay15() -> dict[str, float]:
 PARTS = {"sb3-dqn": part_sb3, "flat-dqn": part_flat_dqn, "agent-15": part_agent15, "replay-15": part_replay15}
 
 
+def run_part(name: str) -> dict[str, float]:
+    """One part in a fresh process, so its peak RSS is its own."""
+    proc = subprocess.run([sys.executable, __file__, "--part", name], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"{name} failed:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     if len(sys.argv) == 3 and sys.argv[1] == "--part":
         torch.set_num_threads(1)
@@ -156,17 +167,19 @@ def main() -> None:
     print(machine_line())
     print(f"DoorMultiKey task {TASK}, {STEPS} timed env steps after {WARMUP} warm-up steps, replay {REPLAY}, "
           "torch threads 1 in every part")
-    results = {}
-    for name in PARTS:
-        proc = subprocess.run([sys.executable, __file__, "--part", name], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise SystemExit(f"{name} failed:\n{proc.stderr[-2000:]}")
-        results[name] = json.loads(proc.stdout.strip().splitlines()[-1])
+    rated = ("sb3-dqn", "flat-dqn", "agent-15")
+    rounds = [{name: run_part(name) for name in rated} for _ in range(ROUNDS)]
+    results = {name: {key: float(np.median([r[name][key] for r in rounds])) for key in rounds[0][name]}
+               for name in rated}
+    results["replay-15"] = run_part("replay-15")
     base = results["sb3-dqn"]["steps_per_cpu_s"]
-    for name in ("sb3-dqn", "flat-dqn", "agent-15"):
+    print(f"medians over {ROUNDS} interleaved rounds")
+    for name in rated:
         r = results[name]
+        ratios = [x[name]["steps_per_cpu_s"] / x["sb3-dqn"]["steps_per_cpu_s"] for x in rounds]
         print(f"{name:>9}: {r['steps_per_cpu_s']:7.0f} steps/cpu-s ({r['steps_per_wall_s']:.0f}/wall-s)  "
-              f"{r['steps_per_cpu_s'] / base:5.2f}x sb3-dqn   peak RSS {r['peak_rss_mb']:.0f} MB")
+              f"{r['steps_per_cpu_s'] / base:5.2f}x sb3-dqn (rounds {min(ratios):.2f}-{max(ratios):.2f}x)  "
+              f"peak RSS {r['peak_rss_mb']:.0f} MB")
     r = results["replay-15"]
     naive_gb = r["transitions"] * 2 * 3 * 84 * 84 / 1e9
     print(f"replay-15: 15 x {REPLAY} transitions of compact states, peak RSS {r['peak_rss_mb']:.0f} MB "

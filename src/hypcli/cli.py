@@ -168,6 +168,9 @@ def train_classifiers_cmd(
     lr: Annotated[Optional[float], typer.Option(help="Adam learning rate.")] = None,
     diversity_weight: Annotated[Optional[float], typer.Option(
         help="Weight of the DivDis (or D-BAT) diversity term.")] = None,
+    marginal_weight: Annotated[Optional[float], typer.Option(
+        help="Weight of DivDis's marginal regulariser, KL(member's mean prediction || label "
+             "frequencies) on unlabeled data. (default: 0, as the paper)")] = None,
     l2: Annotated[Optional[float], typer.Option(help="L2 regularisation (Adam weight_decay).")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
     unlabeled_batch_size: Annotated[Optional[int], typer.Option(
@@ -186,7 +189,8 @@ def train_classifiers_cmd(
     """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
     from hypcli.classifiers.commands import train_command
 
-    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight, l2=l2,
+    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight,
+                     marginal_weight=marginal_weight, l2=l2,
                      batch_size=batch_size, unlabeled_batch_size=unlabeled_batch_size,
                      epochs=epochs, class_weights=class_weights, threads=threads)
     train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,

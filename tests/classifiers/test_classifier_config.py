@@ -18,6 +18,7 @@ def test_paper_presets() -> None:
     assert (mz.lr, mz.diversity_weight, mz.members, mz.l2, mz.batch_size, mz.arch) == \
         (5e-4, 3e-4, 6, 5e-4, 64, "nature")
     assert {"minigrid", "minigrid-demo", "montezuma"} <= set(preset_names())
+    assert mg.marginal_weight == mz.marginal_weight == 0.0  # the paper has no marginal regulariser
 
 
 def test_command_line_overrides_preset(tmp_path: Path) -> None:
@@ -32,7 +33,8 @@ def test_command_line_overrides_preset(tmp_path: Path) -> None:
 @pytest.mark.parametrize("text,words", [("lr: [1]\n", "lr"), ("learning_rate: 1\n", "unknown keys"),
                                         ("members: 1\n", "at least 2"), ("- a\n", "mapping"),
                                         ("lr: : :\n", "not valid YAML"),
-                                        ("domain: montezuma\n", "montezuma")])
+                                        ("domain: montezuma\n", "montezuma"),
+                                        ("marginal_weight: -1\n", "marginal_weight")])
 def test_bad_presets(tmp_path: Path, text: str, words: str) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)

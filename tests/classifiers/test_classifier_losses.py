@@ -10,7 +10,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement,
+from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement, divdis_marginal_kl,
                                        divdis_mutual_information, weighted_cross_entropy)
 from hypcli.classifiers.model import EnsembleCNN
 
@@ -131,3 +131,19 @@ def test_dbat_term() -> None:
     want = -math.log(0.1 * 0.1 + 0.9 * 0.9)
     assert float(d[0]) == pytest.approx(want, rel=1e-6)
     assert float(dbat_disagreement(p_new, agree)[0]) > 3 * float(d[0])
+
+
+def test_marginal_kl_equals_formula_and_penalises_constant_members() -> None:
+    probs = table([[0.9, 0.0, 0.3], [0.1, 0.0, 0.3], [0.8, 0.0, 0.3], [0.2, 0.0, 0.3]])
+    prior = np.array([0.7, 0.3])
+    expected = []
+    for member in range(3):
+        marginal = probs[:, member].mean(0)
+        expected.append(sum(m * math.log(max(m, 1e-12) / p) for m, p in zip(marginal, prior) if m > 0))
+    got = divdis_marginal_kl(torch.tensor(probs), torch.tensor(prior))
+    assert math.isclose(float(got), float(np.mean(expected)), rel_tol=1e-6)
+    per_member = [divdis_marginal_kl(torch.tensor(probs[:, [j]]), torch.tensor(prior)) for j in range(3)]
+    assert float(per_member[2]) == pytest.approx(0.0, abs=1e-9)   # its mean matches the prior
+    assert float(per_member[1]) > float(per_member[0]) > 0        # "never" costs most
+    # the mutual information does not see the constant member: it is zero for that pair
+    assert float(divdis_mutual_information(torch.tensor(probs[:, [0, 1]]))) == pytest.approx(0.0, abs=1e-9)

@@ -31,6 +31,7 @@ class ClassifierConfig:
     members: int = 3
     lr: float = 2e-4
     diversity_weight: float = 1e-4
+    marginal_weight: float = 0.0
     l2: float = 1e-4
     batch_size: int = 64
     unlabeled_batch_size: int = 64
@@ -78,7 +79,7 @@ class ClassifierConfig:
                 raise HypError(f"{name} must be a positive integer, not {value!r}")
         if self.method in ("standard", "divdis", "dbat") and self.members < 2:
             raise HypError(f"method {self.method} needs at least 2 members (use cnn for one)")
-        for name in ("lr", "diversity_weight", "l2"):
+        for name in ("lr", "diversity_weight", "marginal_weight", "l2"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise HypError(f"{name} must be a non-negative number, not {value!r}")
@@ -92,7 +93,7 @@ class ClassifierConfig:
         return self
 
 
-PRESET_KEYS = ("domain", "arch", "members", "lr", "diversity_weight", "l2", "batch_size",
+PRESET_KEYS = ("domain", "arch", "members", "lr", "diversity_weight", "marginal_weight", "l2", "batch_size",
                "unlabeled_batch_size", "epochs", "class_weights")
 """What a preset file may set; method, subgoals and seed come from the command line."""
 

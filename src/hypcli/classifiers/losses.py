@@ -1,4 +1,4 @@
-"""Loss terms: class-weighted cross-entropy, the DivDis mutual information and D-BAT's term."""
+"""Loss terms: class-weighted cross-entropy, DivDis's mutual information and regulariser, D-BAT's term."""
 
 from __future__ import annotations
 
@@ -58,6 +58,19 @@ def divdis_mutual_information(probs: torch.Tensor) -> torch.Tensor:
     kl = (joint * (joint.clamp_min(EPS).log() - product.clamp_min(EPS).log())).sum((-1, -2))
     h, g = torch.triu_indices(k, k, offset=1, device=probs.device)
     return kl[..., h, g].mean(-1)
+
+
+def divdis_marginal_kl(probs: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+    """DivDis's regulariser (Lee et al. 2022): the mean over members of KL(marginal(h) || prior).
+
+    probs (..., B, K, D) as for `divdis_mutual_information`; prior (..., D), the class
+    frequencies of the labeled data. The mutual information alone does not penalise a member
+    that answers one class on every unlabeled sample; this term does. Returns (...).
+    """
+    marginal = probs.mean(-3)                                              # (..., K, D)
+    prior = prior[..., None, :]
+    kl = (marginal * (marginal.clamp_min(EPS).log() - prior.clamp_min(EPS).log())).sum(-1)
+    return kl.mean(-1)
 
 
 def dbat_disagreement(p_new: torch.Tensor, p_old: torch.Tensor) -> torch.Tensor:

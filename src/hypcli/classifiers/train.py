@@ -8,13 +8,14 @@ would compute (with the same batches), in one batched pass.
 Per step, with a labeled batch x, y and (divdis, dbat) an unlabeled batch u:
 
     cnn, standard   loss = sum_s mean_j CE_w(member_sj(x), y_s)
-    divdis          loss = sum_s [mean_j CE_w(member_sj(x), y_s) + diversity_weight * MI_s(u)]
+    divdis          loss = sum_s [mean_j CE_w(member_sj(x), y_s) + diversity_weight * MI_s(u)
+                                  + marginal_weight * R_s(u)]
     dbat            members are trained in turn (phase j trains member j of every subgoal):
                     loss = sum_s [CE_w(member_sj(x), y_s)
                                   + diversity_weight * mean_{i<j} A(member_sj(u), member_si(u))]
 
 CE_w is cross-entropy on logits with balanced class weights; MI_s is `divdis_mutual_information`
-over subgoal s's members; A is `dbat_disagreement`. Batch order comes from a generator seeded by
+over subgoal s's members; R_s is `divdis_marginal_kl` against the labeled class frequencies; A is `dbat_disagreement`. Batch order comes from a generator seeded by
 (seed, phase, epoch), so a resumed run draws the same batches as an uninterrupted one.
 """
 
@@ -33,7 +34,7 @@ import numpy as np
 import torch
 
 from hypcli.classifiers.config import ClassifierConfig
-from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement,
+from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement, divdis_marginal_kl,
                                        divdis_mutual_information, weighted_cross_entropy)
 from hypcli.classifiers.model import EnsembleCNN, member_seed
 from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_FILE, DATA_FILE,
@@ -199,6 +200,9 @@ class Trainer:
         weights = balanced_class_weights(data.labels) if config.class_weights == "balanced" \
             else np.ones((self.S, 2), dtype=np.float32)
         self.class_weights = torch.from_numpy(weights)
+        known = data.labels >= 0
+        positive = ((data.labels == 1) & known).sum(0) / np.maximum(known.sum(0), 1)
+        self.label_prior = torch.from_numpy(np.stack([1 - positive, positive], -1).astype(np.float32))
         self.phases = self.k if config.method == "dbat" else 1
         self.steps_per_epoch = -(-len(self.obs) // config.batch_size)
         # progress: which phase, how many epochs of it are done, the trainee of a dbat phase
@@ -314,15 +318,17 @@ class Trainer:
             else:
                 logits, ulogits = self.trainee(x), None
             ce = weighted_cross_entropy(logits, y, member_weights).view(S, k_train).mean(1)
-            div = torch.zeros(S)
+            div, reg = torch.zeros(S), torch.zeros(S)
             if ulogits is not None and cfg.method == "divdis":
                 probs = ulogits.softmax(-1).view(len(ulogits), S, self.k, 2).transpose(0, 1)
                 div = divdis_mutual_information(probs)
+                if cfg.marginal_weight:
+                    reg = divdis_marginal_kl(probs, self.label_prior)
             elif ulogits is not None and previous is not None:
                 with torch.no_grad():
                     old = previous(u).softmax(-1)[..., 1].view(len(u), S, self.phase)
                 div = dbat_disagreement(ulogits.softmax(-1)[..., 1], old)
-            loss = ce.sum() + cfg.diversity_weight * div.sum()
+            loss = ce.sum() + cfg.diversity_weight * div.sum() + cfg.marginal_weight * reg.sum()
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
