@@ -26,7 +26,8 @@ test: $(STAMP)
 # --- DoorMultiKey (MiniGrid) -------------------------------------------------------------
 # Seed s runs on held-out task 3 + s mod 7. Options are pretrained in their task (train-options,
 # chained starts) before the agent runs; flat baselines get no pretraining.
-# demo: seeds 0 and 1 (tasks 3 and 4), small CNN classifiers, 6k pretraining steps per option,
+# demo: seeds 0 and 1 (tasks 3 and 4), small CNN classifiers, 8k pretraining steps per option
+#       (the length of the epsilon schedule),
 #       25k env steps per agent run, $(JOBS) runs at a time.
 # paper: 10 seeds one after another, the paper's classifier preset (Nature CNN), 20k pretraining
 #        steps per option and 200k env steps per agent run, one run at a time.
@@ -40,7 +41,7 @@ MG_CLS_MIN := 12
 else
 MG_SEEDS := 0 1
 MG_STEPS := 25000
-MG_OPT_STEPS := 6000
+MG_OPT_STEPS := 8000
 MG_PRESET := minigrid-demo
 MG_JOBS := $(JOBS)
 MG_CLS_MIN := 2
