@@ -125,6 +125,7 @@ def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
     fresh = make_options(terms, DQNConfig(), env.renderer, 10)
     load_options(fresh, out / "options")
     assert [o.agent.t for o in fresh] == [300, 300]  # exploration resumes where training left it
+    assert all(len(o.agent.replay_buffer) > 0 for o in fresh)  # and so does the replay
     with pytest.raises(HypError, match="do not match"):
         load_options(fresh[::-1], out / "options")
     with pytest.raises(HypError, match="exists"):

@@ -62,10 +62,11 @@ def make_options(terminations: list[Termination], dqn: DQNConfig, renderer: Layo
 
 
 def save_options(options: list[Option], directory: Path) -> None:
-    """Each option's DQN under `directory/<index>/`, plus `options.json` naming them."""
+    """Each option's DQN snapshot (weights, optimizer, step count and replay) under
+    `directory/<index>/`, plus `options.json` naming them."""
     directory.mkdir(parents=True, exist_ok=True)
     for i, option in enumerate(options):
-        option.save(directory / str(i))
+        option.save(directory / str(i), snapshot=True)
     table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout,
               "steps": int(o.agent.t)} for i, o in enumerate(options)]
     with atomic_path(directory / "options.json") as tmp:
@@ -73,10 +74,11 @@ def save_options(options: list[Option], directory: Path) -> None:
 
 
 def load_options(options: list[Option], directory: Path) -> None:
-    """Load DQN weights saved by `save_options`; the option names must match one to one.
+    """Load DQN snapshots saved by `save_options`; the option names must match one to one.
 
-    Each option's step count comes back too, so exploration goes on from where training
-    left it instead of restarting at epsilon 1.
+    The step count comes back, so exploration goes on from where training left it instead of
+    restarting at epsilon 1, and so does the replay, so an option learning on in the agent keeps
+    its successes instead of refilling an empty replay from wherever the controller calls it.
     """
     index = Path(directory) / "options.json"
     if not index.is_file():
@@ -86,9 +88,8 @@ def load_options(options: list[Option], directory: Path) -> None:
     if names != [o.name for o in options]:
         raise HypError(f"the options in {directory} ({', '.join(names)}) do not match "
                        f"({', '.join(o.name for o in options)})")
-    for i, (option, row) in enumerate(zip(options, rows)):
-        option.load(Path(directory) / str(i))
-        option.agent.t = int(row.get("steps", 0))
+    for i, option in enumerate(options):
+        option.load(Path(directory) / str(i), snapshot=True)
 
 
 @dataclass
