@@ -46,34 +46,14 @@ class GridTorso(nn.Module):
         return self.net(h)
 
 
-class ModeFreeSequential(nn.Sequential):
-    """A Sequential without layers that act differently in training and evaluation (dropout,
-    batch norm), so `train()` and `eval()` flip only its own flag.
-
-    pfrl switches its network to eval and back around every action; walking the module tree
-    each time cost ~5% of a DQN step here (measured with cProfile, flat DQN, 3000 steps).
-    """
-
-    MODE_DEPENDENT = (nn.modules.dropout._DropoutNd, nn.modules.batchnorm._NormBase)
-
-    def __init__(self, *layers: nn.Module) -> None:
-        super().__init__(*layers)
-        if any(isinstance(m, self.MODE_DEPENDENT) for m in self.modules()):
-            raise ValueError("a layer depends on train/eval mode: use nn.Sequential")
-
-    def train(self, mode: bool = True) -> ModeFreeSequential:
-        self.training = mode
-        return self
-
-
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
               grid: tuple[int, int, int] = GRID_8X8) -> nn.Module:
     """A Q-function for pfrl's DQN: uint8 frames in, a DiscreteActionValue out."""
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
-    return ModeFreeSequential(GridTorso(in_channels, hidden, grid=grid), nn.Linear(hidden, n_actions),
-                              pfrl.q_functions.DiscreteActionValueHead())
+    return nn.Sequential(GridTorso(in_channels, hidden, grid=grid), nn.Linear(hidden, n_actions),
+                         pfrl.q_functions.DiscreteActionValueHead())
 
 
 def policy_value_network(n_choices: int, in_channels: int = 3, hidden: int = 128,
@@ -82,7 +62,7 @@ def policy_value_network(n_choices: int, in_channels: int = 3, hidden: int = 128
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
-    return ModeFreeSequential(
+    return nn.Sequential(
         GridTorso(in_channels, hidden, scale=1.0, grid=grid),
         pfrl.nn.Branched(nn.Sequential(nn.Linear(hidden, n_choices),
                                        pfrl.policies.SoftmaxCategoricalHead()),
