@@ -139,3 +139,32 @@ def test_target_interval_must_be_multiple_of_update_interval() -> None:
     with pytest.raises(HypError, match="multiple of the update interval 4"):
         Option(PredicateTermination("GoToGoal", env.layout), DQNConfig(target_update_interval=10), 7,
                env.renderer, 10)
+
+
+def test_lazy_greedy_dqn_matches_stock_pfrl() -> None:
+    """Skipping the forward pass on random actions changes nothing: same actions, same weights."""
+    import torch
+
+    from hypcli.options.option import make_dqn
+
+    pfrl = import_pfrl()
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    runs = []
+    for lazy in (True, False):
+        pfrl.utils.set_random_seed(0)
+        agent = make_dqn(DQNConfig(replay_start_size=50, epsilon_decay_steps=400), 7, env.renderer)
+        if not lazy:
+            agent.__class__ = pfrl.agents.DQN
+        env.reset(seed=3)
+        actions = []
+        for _ in range(600):
+            action = agent.act(env.get_state())
+            _, reward, terminated, truncated, _ = env.step(action)
+            agent.observe(env.get_state(), reward, terminated, truncated)
+            actions.append(action)
+            if terminated or truncated:
+                env.reset()
+        runs.append((actions, torch.cat([p.flatten() for p in agent.model.parameters()])))
+    assert type(make_dqn(DQNConfig(), 7, env.renderer)).__name__ == "LazyGreedyDQN"
+    assert runs[0][0] == runs[1][0]
+    assert torch.equal(runs[0][1], runs[1][1])

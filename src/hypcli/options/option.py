@@ -6,6 +6,7 @@ The DQN observes compact states; `RenderStates` turns them into frames inside pf
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,6 +54,35 @@ class DQNConfig:
         return cls()
 
 
+@functools.cache
+def lazy_greedy_dqn_class() -> type:
+    """pfrl's DQN, acting in training without a forward pass when epsilon-greedy acts at random.
+
+    pfrl evaluates the Q-network before every epsilon-greedy draw and throws the values away
+    when the draw is random (Stable-Baselines3 does not). Here the greedy action is computed
+    only when the explorer asks for it. The explorer's random draws are the same and in the
+    same order, and the forward pass draws none, so runs are identical to stock pfrl's.
+    """
+    pfrl = import_pfrl()
+    from pfrl.utils.contexts import evaluating
+
+    class LazyGreedyDQN(pfrl.agents.DQN):
+        def batch_act(self, batch_obs):
+            if not self.training or self.recurrent or len(batch_obs) != 1:
+                return super().batch_act(batch_obs)
+
+            def greedy() -> int:
+                with torch.no_grad(), evaluating(self.model):
+                    values = self._evaluate_model_and_update_recurrent_states(batch_obs)
+                return int(values.greedy_actions[0])
+
+            action = self.explorer.select_action(self.t, greedy)
+            self.batch_last_obs, self.batch_last_action = list(batch_obs), [action]
+            return [action]
+
+    return LazyGreedyDQN
+
+
 def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     """A pfrl DQN with prioritized replay and linear epsilon decay, fed compact states."""
     if config.target_update_interval % config.update_interval:
@@ -65,7 +95,7 @@ def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     explorer = pfrl.explorers.LinearDecayEpsilonGreedy(
         config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
         random_action_func=lambda: int(np.random.randint(n_actions)))
-    return pfrl.agents.DQN(
+    return lazy_greedy_dqn_class()(
         model, optimizer, replay, config.gamma, explorer,
         replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
         update_interval=config.update_interval, target_update_interval=config.target_update_interval,
