@@ -67,8 +67,8 @@ def save_options(options: list[Option], directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     for i, option in enumerate(options):
         option.save(directory / str(i), snapshot=True)
-    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout,
-              "steps": int(o.agent.t)} for i, o in enumerate(options)]
+    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout}
+             for i, o in enumerate(options)]
     with atomic_path(directory / "options.json") as tmp:
         tmp.write_text(json.dumps(table, indent=1))
 
@@ -83,8 +83,7 @@ def load_options(options: list[Option], directory: Path) -> None:
     index = Path(directory) / "options.json"
     if not index.is_file():
         raise HypError(f"{directory} holds no options (no options.json)")
-    rows = json.loads(index.read_text())
-    names = [row["name"] for row in rows]
+    names = [row["name"] for row in json.loads(index.read_text())]
     if names != [o.name for o in options]:
         raise HypError(f"the options in {directory} ({', '.join(names)}) do not match "
                        f"({', '.join(o.name for o in options)})")
