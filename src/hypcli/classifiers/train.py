@@ -15,8 +15,9 @@ Per step, with a labeled batch x, y and (divdis, dbat) an unlabeled batch u:
                                   + diversity_weight * mean_{i<j} A(member_sj(u), member_si(u))]
 
 CE_w is cross-entropy on logits with balanced class weights; MI_s is `divdis_mutual_information`
-over subgoal s's members; R_s is `divdis_marginal_kl` against the labeled class frequencies; A is `dbat_disagreement`. Batch order comes from a generator seeded by
-(seed, phase, epoch), so a resumed run draws the same batches as an uninterrupted one.
+over subgoal s's members; R_s is `divdis_marginal_kl` against the labeled class frequencies;
+A is `dbat_disagreement`. Batch order comes from a generator seeded by (seed, phase, epoch),
+so a resumed run draws the same batches as an uninterrupted one.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ class DQNConfig:
     """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for one deviation.
 
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
-    which pfrl requires. The nearest legal values (8, 12) are not sound here: so short an
+    which pfrl requires. The nearest legal value, 8, is not sound here: so short an
     interval makes the greedy policy flip between nearly equal Q-values from one update to
     the next. Measured chain success (CollectRedKey -> OpenRedDoor -> GoToGoal, ground-truth
     options, 6x6 task 3, 2000 steps each, 4 seeds): 2 of 4 seeds failed at 8, 1 of 4 at 40,
