@@ -99,7 +99,7 @@ PRESET_KEYS = ("domain", "arch", "members", "lr", "diversity_weight", "marginal_
 
 
 def preset_names() -> list[str]:
-    """The packaged presets (src/hypcli/presets/*.yaml), by name."""
+    """The packaged presets (hypcli/presets/*.yaml), by name."""
     folder = resources.files("hypcli") / "presets"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
