@@ -241,6 +241,37 @@ ReplayStartSize = Annotated[int, typer.Option(min=1, help="Transitions before DQ
 TargetUpdateInterval = Annotated[int, typer.Option(
     min=1, help="DQN target sync interval, a multiple of the update interval 4 (paper: 10; "
                 "8 and 40 measured unstable).")]
+Learning = Annotated[str, typer.Option(
+    help="How options learn: intra (every option from every step, one shared replay) or "
+         "separate (each option from its own executions).")]
+CountBonus = Annotated[float, typer.Option(
+    min=0.0, help="Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4).")]
+
+
+def default(config: type, name: str):
+    """A config dataclass field's default, so the CLI does not write it a second time."""
+    import dataclasses
+
+    field = config.__dataclass_fields__[name]
+    return field.default_factory() if field.default is dataclasses.MISSING else field.default
+
+
+def dqn_default(name: str):
+    from hypcli.options import DQNConfig
+
+    return default(DQNConfig, name)
+
+
+def options_default(name: str):
+    from hypcli.options import TrainOptionsConfig
+
+    return default(TrainOptionsConfig, name)
+
+
+def agent_default(name: str):
+    from hypcli.agent.hierarchical import AgentConfig
+
+    return default(AgentConfig, name)
 
 
 @app.command("train-options")
@@ -249,17 +280,19 @@ def train_options_cmd(
     classifiers: Annotated[Optional[Path], typer.Option(
         help="A classifier run (`hyp train-classifiers`); omit for ground-truth (perfect) options.")] = None,
     task_seed: Annotated[int, typer.Option(min=0, help="The task (layout seed) to train in.")] = 3,
-    steps: Annotated[int, typer.Option(min=1, help="Env steps of training per option.")] = 20_000,
+    steps: Annotated[int, typer.Option(min=1, help="Env steps of training per option.")] = options_default("steps"),
     seed: Annotated[int, typer.Option(min=0, help="Seed of networks, exploration and replay.")] = 0,
-    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = 50,
+    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = options_default("timeout"),
     eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation executions per option.")] = 100,
     chain_starts: Annotated[float, typer.Option(min=0.0, max=1.0, help=(
         "Fraction of training executions that start where an option of another subgoal fired "
         "(the rest start at the task's start state)."))] = 0.5,
     subgoals: Annotated[Optional[str], typer.Option(help="Comma-separated subset of subgoals.")] = None,
-    epsilon_decay_steps: EpsilonDecaySteps = 8_000,
-    replay_start_size: ReplayStartSize = 1_000,
-    target_update_interval: TargetUpdateInterval = 200,
+    learning: Learning = options_default("learning"),
+    count_bonus: CountBonus = dqn_default("count_bonus"),
+    epsilon_decay_steps: EpsilonDecaySteps = dqn_default("epsilon_decay_steps"),
+    replay_start_size: ReplayStartSize = dqn_default("replay_start_size"),
+    target_update_interval: TargetUpdateInterval = dqn_default("target_update_interval"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -274,9 +307,9 @@ def train_options_cmd(
     names = tuple(s.strip() for s in subgoals.split(",")) if subgoals else None
     config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
                                 seed=seed, timeout=timeout, eval_episodes=eval_episodes,
-                                chain_starts=chain_starts, subgoals=names,
+                                chain_starts=chain_starts, subgoals=names, learning=learning,
                                 dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
-                                              replay_start_size=replay_start_size,
+                                              replay_start_size=replay_start_size, count_bonus=count_bonus,
                                               target_update_interval=target_update_interval), force=force)
     path = run_train_options(config, show_progress=not quiet)
     import json as _json
@@ -300,16 +333,26 @@ def run_agent_cmd(
         help="The classifier run whose members become options (divdis, standard, cnn).")] = None,
     task_seed: Annotated[int, typer.Option(min=0, help="The task (layout seed); use seeds the "
                                                        "classifiers never saw (3-9).")] = 3,
-    steps: Annotated[int, typer.Option(min=1, help="Env steps to train for, in all.")] = 200_000,
+    steps: Annotated[int, typer.Option(
+        min=1, help="Env steps in all, option pretraining (--options) included.")] = agent_default("steps"),
     seed: Annotated[int, typer.Option(min=0, help="Seed of networks, exploration and replay.")] = 0,
-    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = 50,
+    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = agent_default("timeout"),
+    learning: Learning = agent_default("learning"),
+    mask: Annotated[bool, typer.Option(
+        "--mask/--no-mask", help="Hide options whose hypothesis holds from the controller.")] = agent_default("mask"),
+    random_start: Annotated[bool, typer.Option(
+        "--random-start/--no-random-start",
+        help="Reset keys to random left-room cells, each carried w.p. 0.1 (the authors' resets).")
+        ] = agent_default("random_start"),
     options: Annotated[Optional[Path], typer.Option(
-        help="Start the options from `hyp train-options` output (its options/ folder or the run).")] = None,
+        help="Start the options from `hyp train-options` output (its options/ folder or the run); "
+             "its env steps count against --steps.")] = None,
     max_episode_steps: Annotated[Optional[int], typer.Option(
-        min=1, help="Episode step limit (default: the env's, 10 x size^2).")] = None,
-    epsilon_decay_steps: EpsilonDecaySteps = 8_000,
-    replay_start_size: ReplayStartSize = 1_000,
-    target_update_interval: TargetUpdateInterval = 200,
+        min=1, help="Episode step limit, the same for every method (default: the env's, 10 x size^2).")] = None,
+    count_bonus: CountBonus = dqn_default("count_bonus"),
+    epsilon_decay_steps: EpsilonDecaySteps = dqn_default("epsilon_decay_steps"),
+    replay_start_size: ReplayStartSize = dqn_default("replay_start_size"),
+    target_update_interval: TargetUpdateInterval = dqn_default("target_update_interval"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out up to --steps.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
@@ -327,9 +370,10 @@ def run_agent_cmd(
     if options is not None and (options / "options" / "options.json").is_file():
         options = options / "options"
     config = AgentConfig(method=method, out=out_path, classifiers=classifiers, task_seed=task_seed,
-                         steps=steps, seed=seed, timeout=timeout, options_dir=options,
+                         steps=steps, seed=seed, timeout=timeout, learning=learning, mask=mask,
+                         random_start=random_start, options_dir=options,
                          max_episode_steps=max_episode_steps, resume=resume, force=force,
-                         dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
+                         dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps, count_bonus=count_bonus,
                                        replay_start_size=replay_start_size,
                                        target_update_interval=target_update_interval))
     path = run_agent(config, show_progress=not quiet)

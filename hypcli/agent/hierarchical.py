@@ -2,8 +2,14 @@
 
 The controller picks a skill from the current state; the skill runs until it ends (an
 option: its hypothesis fires, it times out, or the task ends; a primitive action: one step).
-Options learn from their pseudo-reward while they run, and the controller learns from the
-undiscounted task reward the skill collected (an SMDP step, discounted by gamma per decision).
+Options learn from their pseudo-rewards inside the agent (by default every option from every
+step, intra-option learning; see `hypcli.options.learning`), and the controller learns from
+the undiscounted task reward the skill collected (an SMDP step, discounted by gamma per
+decision). With `mask`, options whose hypothesis already holds in the current state cannot be
+chosen (the authors' choice masking).
+
+Budgets are honest: every env step counts, including the steps spent pretraining options
+with `hyp train-options` (`--options`), and every method runs under the same episode limit.
 
 Methods: `perfect` (5 ground-truth options), `cnn` / `standard` / `divdis` (one option per
 member of a classifier run: 5, or 3 x 5 = 15), `flat-ppo` (PPO over primitive actions) and
@@ -26,9 +32,10 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
-from hypcli.options.networks import grid_of, policy_value_network
+from hypcli.options.learning import LEARNING
+from hypcli.options.networks import MaskedPolicyValue, grid_of
 from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
-from hypcli.options.pfrl_util import RenderStates, import_pfrl
+from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, import_pfrl
 from hypcli.options.train import N_ACTIONS, _jsonable, load_options, load_terminations, make_options
 from hypcli.progress import progress_bar
 from hypcli.provenance import atomic_path, provenance
@@ -55,21 +62,21 @@ class PPOConfig:
 
 
 def make_ppo(config: PPOConfig, n_choices: int, renderer: LayoutRenderer, obs_shape: tuple[int, ...]):
-    """pfrl PPO with a categorical head over `n_choices`, normalized frame inputs."""
+    """pfrl PPO with a masked categorical head over `n_choices`, normalized frame inputs.
+    It observes (compact state, allowed-choices mask) pairs."""
     pfrl = import_pfrl()
     # pfrl 0.4 logs its value loss with float() on a graph tensor; torch 2.13 warns on each run
     warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True",
                             category=UserWarning)
-    model = policy_value_network(n_choices, in_channels=obs_shape[0], hidden=config.hidden,
-                                 grid=grid_of(renderer))
+    model = MaskedPolicyValue(n_choices, in_channels=obs_shape[0], hidden=config.hidden, grid=grid_of(renderer))
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
-    normalizer = pfrl.nn.EmpiricalNormalization(obs_shape, clip_threshold=config.obs_clip_threshold)
+    normalizer = FrameNormalizer(obs_shape, clip_threshold=config.obs_clip_threshold)
     return pfrl.agents.PPO(
         model, optimizer, obs_normalizer=normalizer, gamma=config.gamma, lambd=config.lambd,
         entropy_coef=config.entropy_coef, update_interval=config.update_interval,
         minibatch_size=config.batch_size, epochs=config.epochs, clip_eps=config.clip_eps,
         standardize_advantages=True, max_grad_norm=config.max_grad_norm,
-        batch_states=RenderStates(renderer, as_float=True))
+        batch_states=RenderMaskedStates(renderer))
 
 
 class Skill(Protocol):
@@ -93,7 +100,10 @@ class PrimitiveSkill:
 
 @dataclass
 class AgentConfig:
-    """What `hyp run-agent` needs; `steps` counts env steps (primitive actions)."""
+    """What `hyp run-agent` needs. `steps` is the budget in env steps (primitive actions), the
+    pretraining of `options_dir` included; `learning` is how options learn ('intra' or
+    'separate'), `mask` removes options whose hypothesis holds from the controller's choice,
+    `random_start` resets keys at random (`DoorMultiKeyEnv`)."""
 
     method: str
     out: Path
@@ -102,6 +112,9 @@ class AgentConfig:
     steps: int = 200_000
     seed: int = 0
     timeout: int = 50
+    learning: str = "intra"
+    mask: bool = True
+    random_start: bool = False
     options_dir: Path | None = None
     grid_size: int = 8
     max_episode_steps: int | None = None
@@ -157,9 +170,12 @@ class HierarchicalAgent:
     def __init__(self, config: AgentConfig, env: DoorMultiKeyEnv) -> None:
         if config.method not in METHODS:
             raise HypError(f"unknown method '{config.method}'; choose one of {', '.join(METHODS)}")
+        if config.learning not in LEARNING:
+            raise HypError(f"unknown option learning '{config.learning}'; choose one of {', '.join(LEARNING)}")
         self.config, self.env = config, env
         renderer = env.renderer
-        self.options: list[Option] = []
+        self.options = None
+        self.step = 0
         if config.method.startswith("flat-"):
             if config.classifiers is not None or config.options_dir is not None:
                 raise HypError(f"{config.method} uses primitive actions: drop --classifiers/--options")
@@ -174,17 +190,28 @@ class HierarchicalAgent:
                 if found != config.method:
                     raise HypError(f"{config.classifiers} is a '{found}' classifier run, "
                                    f"not '{config.method}'")
-            self.options = make_options(terms, config.dqn, renderer, config.timeout)
+            self.options = make_options(terms, config.dqn, renderer, config.timeout, config.learning)
             if config.options_dir is not None:
-                load_options(self.options, Path(config.options_dir))
-            self.skills = list(self.options)
+                self.step = load_options(self.options, Path(config.options_dir))
+                if self.step >= config.steps:
+                    raise HypError(f"the options in {config.options_dir} took {self.step} env steps to "
+                                   f"train, the whole budget of {config.steps}")
+            self.skills = list(self.options.options)
+        self.pretrain_steps = self.step
         obs_shape = env.observation_space.shape
         if config.method == "flat-dqn":
             self.controller = make_dqn(config.dqn, N_ACTIONS, renderer)
         else:
             self.controller = make_ppo(config.ppo, len(self.skills), renderer, obs_shape)
         self.records = Records([s.name for s in self.skills])
-        self.step = 0
+
+    def observation(self, state: np.ndarray):
+        """What the controller sees: the state, and for PPO the mask of choosable skills."""
+        if self.config.method == "flat-dqn":
+            return state
+        if self.options is not None and self.config.mask:
+            return state, ~self.options.fires(state)
+        return state, np.ones(len(self.skills), dtype=bool)
 
     def train(self, total_steps: int, show_progress: bool = True) -> None:
         """Run the task until `total_steps` env steps have been taken in all."""
@@ -195,7 +222,7 @@ class HierarchicalAgent:
             task = bar.add_task(f"{self.config.method} t{self.config.task_seed}", total=total_steps,
                                 completed=self.step)
             while self.step < total_steps:
-                idx = int(self.controller.act(state))
+                idx = int(self.controller.act(self.observation(state)))
                 skill = self.skills[idx]
                 ex = skill.execute(env, state, learn=True, max_steps=total_steps - self.step)
                 self.step += ex.steps
@@ -208,7 +235,7 @@ class HierarchicalAgent:
                     rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
                                              int(truth), ex.steps, self.step))
                 episode_over = ex.task_terminated or ex.task_truncated
-                self.controller.observe(ex.state, ex.task_reward, ex.task_terminated,
+                self.controller.observe(self.observation(ex.state), ex.task_reward, ex.task_terminated,
                                         ex.task_truncated or self.step >= total_steps)
                 state = ex.state
                 if episode_over:
@@ -224,16 +251,17 @@ class HierarchicalAgent:
         folder.mkdir(parents=True, exist_ok=True)
         snapshot = self.config.method == "flat-dqn"
         (self.controller.save_snapshot if snapshot else self.controller.save)(str(folder / "controller"))
-        for i, option in enumerate(self.options):
-            option.save(folder / "options" / str(i), snapshot=True)
-        (folder / "state.json").write_text(json.dumps({"step": self.step}))
+        if self.options is not None:
+            self.options.save(folder / "options")
+        (folder / "state.json").write_text(json.dumps({"step": self.step, "pretrain_steps": self.pretrain_steps}))
 
     def load(self, folder: Path) -> None:
         snapshot = self.config.method == "flat-dqn"
         (self.controller.load_snapshot if snapshot else self.controller.load)(str(folder / "controller"))
-        for i, option in enumerate(self.options):
-            option.load(folder / "options" / str(i), snapshot=True)
-        self.step = int(json.loads((folder / "state.json").read_text())["step"])
+        if self.options is not None:
+            self.options.load(folder / "options")
+        saved = json.loads((folder / "state.json").read_text())
+        self.step, self.pretrain_steps = int(saved["step"]), int(saved["pretrain_steps"])
 
 
 def summarize(records: Records, steps: int) -> dict[str, Any]:
@@ -269,7 +297,7 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
     pfrl = import_pfrl()
     pfrl.utils.set_random_seed(config.seed)
     env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size,
-                          max_steps=config.max_episode_steps)
+                          max_steps=config.max_episode_steps, random_start=config.random_start)
     env.reset(seed=config.task_seed)
     agent = HierarchicalAgent(config, env)
     if config.resume:
@@ -290,6 +318,7 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
         staging.rename(out / "checkpoint")
     record = {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
               "seed": config.seed, "config": _jsonable(asdict(config)),
+              "pretrain_steps": agent.pretrain_steps,
               "summary": summarize(agent.records, agent.step), "provenance": provenance()}
     with atomic_path(out / "run.json") as tmp:
         tmp.write_text(json.dumps(record, indent=1))

@@ -122,10 +122,17 @@ class DoorMultiKeyEnv(MiniGridEnv):
 
     `task_seed` fixes the layout. Without it, `reset(seed=s)` selects layout `s` and later
     resets without a seed keep it, so one seed is one task either way.
+
+    `random_start=True` gives the paper authors' reset distribution for agent runs: the wall,
+    door, goal and the agent's start stay the layout's, but every reset moves the three keys to
+    random distinct cells of the left room (redrawn until every key and the door can be
+    reached), and each key starts carried with probability `carried_probability`. Only one
+    object can be carried, so when several keys draw "carried" one of them is picked at random.
     """
 
     def __init__(self, task_seed: int | None = None, size: int = 8, max_steps: int | None = None,
                  tile_size: int = 10, obs_size: int = 84, render_mode: str | None = None,
+                 random_start: bool = False, carried_probability: float = 0.1,
                  **kwargs: Any) -> None:
         from hypcli.envs.render import LayoutRenderer
 
@@ -133,6 +140,8 @@ class DoorMultiKeyEnv(MiniGridEnv):
                          max_steps=max_steps or 10 * size * size, see_through_walls=True,
                          render_mode=render_mode, tile_size=tile_size, **kwargs)
         self._fixed_seed = task_seed
+        self.random_start, self.carried_probability = random_start, carried_probability
+        self._start_carried: Key | None = None
         self.layout = make_layout(task_seed if task_seed is not None else 0, size)
         self._renderer_cls = LayoutRenderer
         self.renderer = LayoutRenderer(self.layout, tile_size=tile_size, obs_size=obs_size)
@@ -145,7 +154,11 @@ class DoorMultiKeyEnv(MiniGridEnv):
             self.layout = make_layout(seed, self.width)
             self.renderer = self._renderer_cls(self.layout, tile_size=self.renderer.tile_size,
                                                obs_size=self.renderer.obs_size)
-        return super().reset(seed=seed, options=options)
+        obs, info = super().reset(seed=seed, options=options)
+        if self._start_carried is not None:  # minigrid's reset empties the hands after _gen_grid
+            self.carrying = self._start_carried
+            obs = self.gen_obs()
+        return obs, info
 
     def _gen_grid(self, width: int, height: int) -> None:
         layout = self.layout
@@ -156,11 +169,29 @@ class DoorMultiKeyEnv(MiniGridEnv):
         self.grid.set(*layout.door, self.door)
         self.put_obj(Goal(), *layout.goal)
         self.keys = [Key(color) for color in KEY_COLORS]
-        for key, pos in zip(self.keys, layout.key_starts):
-            self.put_obj(key, *pos)
         ax, ay, adir = layout.agent_start
+        starts, carried = (self._random_keys() if self.random_start else (layout.key_starts, -1))
+        self._start_carried = None
+        for i, (key, pos) in enumerate(zip(self.keys, starts)):
+            if i == carried:
+                self._start_carried, key.cur_pos = key, np.array([-1, -1])
+            else:
+                self.put_obj(key, *pos)
         self.agent_pos, self.agent_dir = (ax, ay), adir
         self.mission = MISSION
+
+    def _random_keys(self) -> tuple[list[tuple[int, int]], int]:
+        """Random distinct left-room cells for the keys, and the index of a carried key (-1: none)."""
+        layout, rng = self.layout, self.np_random
+        agent = layout.agent_start[:2]
+        cells = [c for c in layout.left_cells() if c != agent]
+        door_front = (layout.wall_x - 1, layout.door_y)
+        while True:
+            keys = [cells[i] for i in rng.choice(len(cells), size=len(KEY_COLORS), replace=False)]
+            if _solvable(agent, keys, layout.left_cells(), door_front):
+                break
+        drawn = np.flatnonzero(rng.random(len(KEY_COLORS)) < self.carried_probability)
+        return keys, int(rng.choice(drawn)) if len(drawn) else -1
 
     def gen_obs(self) -> np.ndarray:
         """The full-grid frame; skips minigrid's partial-view encoding, which we never use."""

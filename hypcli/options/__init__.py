@@ -1,10 +1,10 @@
 """Options: a hypothesis (classifier member or ground truth) as termination, a DQN, a timeout."""
 
-from hypcli.options.option import DQNConfig, Execution, Option
+from hypcli.options.option import DQNConfig, Execution, Option, OptionSet
 from hypcli.options.termination import (ClassifierTermination, PredicateTermination, Termination,
                                         classifier_terminations, perfect_terminations)
 from hypcli.options.train import TrainOptionsConfig, run_train_options
 
-__all__ = ["ClassifierTermination", "DQNConfig", "Execution", "Option", "PredicateTermination",
+__all__ = ["ClassifierTermination", "DQNConfig", "Execution", "Option", "OptionSet", "PredicateTermination",
            "Termination", "TrainOptionsConfig", "classifier_terminations", "perfect_terminations",
            "run_train_options"]

@@ -56,14 +56,22 @@ def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
                          pfrl.q_functions.DiscreteActionValueHead())
 
 
-def policy_value_network(n_choices: int, in_channels: int = 3, hidden: int = 128,
-                         grid: tuple[int, int, int] = GRID_8X8) -> nn.Module:
-    """A categorical policy and a value head on one torso, for pfrl's PPO (normalized inputs)."""
-    from hypcli.options.pfrl_util import import_pfrl
+class MaskedPolicyValue(nn.Module):
+    """For pfrl's PPO: (frames, mask) -> (a categorical over the allowed choices, a value).
 
-    pfrl = import_pfrl()
-    return nn.Sequential(
-        GridTorso(in_channels, hidden, scale=1.0, grid=grid),
-        pfrl.nn.Branched(nn.Sequential(nn.Linear(hidden, n_choices),
-                                       pfrl.policies.SoftmaxCategoricalHead()),
-                         nn.Linear(hidden, 1)))
+    Masked choices get a logit of -1e9, so their probability is exactly 0 and the entropy
+    stays finite; a row with nothing allowed is treated as all allowed.
+    """
+
+    def __init__(self, n_choices: int, in_channels: int = 3, hidden: int = 128,
+                 grid: tuple[int, int, int] = GRID_8X8) -> None:
+        super().__init__()
+        self.torso = GridTorso(in_channels, hidden, scale=1.0, grid=grid)
+        self.policy, self.value = nn.Linear(hidden, n_choices), nn.Linear(hidden, 1)
+
+    def forward(self, obs: tuple[torch.Tensor, torch.Tensor]):
+        frames, mask = obs
+        h = self.torso(frames)
+        mask = mask | ~mask.any(dim=1, keepdim=True)
+        logits = self.policy(h).masked_fill(~mask, -1e9)
+        return torch.distributions.Categorical(logits=logits), self.value(h)

@@ -1,4 +1,4 @@
-"""An option: a hypothesis as termination, a pfrl DQN policy on its pseudo-reward, a timeout.
+"""Options: hypotheses as terminations, DQN policies on their pseudo-rewards, a timeout.
 
 The DQN observes compact states; `RenderStates` turns them into frames inside pfrl, so its
 `PrioritizedReplayBuffer` keeps two 22-byte vectors per transition instead of two frames.
@@ -7,6 +7,7 @@ The DQN observes compact states; `RenderStates` turns them into frames inside pf
 from __future__ import annotations
 
 import functools
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +45,7 @@ class DQNConfig:
     epsilon_end: float = 0.01
     epsilon_decay_steps: int = 8_000
     hidden: int = 128
+    count_bonus: float = 0.0
 
     @classmethod
     def preset(cls, domain: str) -> DQNConfig:
@@ -85,6 +87,8 @@ def lazy_greedy_dqn_class() -> type:
 
 def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     """A pfrl DQN with prioritized replay and linear epsilon decay, fed compact states."""
+    from hypcli.options.learning import epsilon_greedy
+
     if config.target_update_interval % config.update_interval:
         raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
                        f"the update interval {config.update_interval} (pfrl requires it)")
@@ -92,9 +96,7 @@ def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     model = q_network(n_actions, hidden=config.hidden, grid=grid_of(renderer))
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size)
-    explorer = pfrl.explorers.LinearDecayEpsilonGreedy(
-        config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
-        random_action_func=lambda: int(np.random.randint(n_actions)))
+    explorer = epsilon_greedy(config, n_actions)
     return lazy_greedy_dqn_class()(
         model, optimizer, replay, config.gamma, explorer,
         replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
@@ -104,7 +106,7 @@ def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
 
 @dataclass
 class Execution:
-    """What one run of an option did."""
+    """What one run of a skill did."""
 
     steps: int
     task_reward: float
@@ -114,47 +116,101 @@ class Execution:
     state: np.ndarray = field(repr=False)
 
 
-class Option:
-    """Termination + DQN + timeout. `execute` runs it in an env until it ends."""
+class OptionSet:
+    """The options of one agent: their terminations, the learner of their policies, a timeout.
 
-    def __init__(self, termination: Termination, dqn_config: DQNConfig, n_actions: int,
-                 renderer: LayoutRenderer, timeout: int) -> None:
-        self.termination, self.timeout, self.n_actions = termination, timeout, n_actions
-        self.agent = make_dqn(dqn_config, n_actions, renderer)
+    `execute(i, ...)` runs option i until its hypothesis fires, the timeout, the task's end or
+    `max_steps`. Every step is shown to the learner with every option's termination on the
+    next state, so an intra-option learner trains all options from it (see `learning`).
+
+    With `count_bonus` b > 0, a step into a state seen n times before earns every option
+    whose hypothesis does not fire there a pseudo-reward b / sqrt(n + 1) (the authors' count
+    bonus; they use b = 1e-4). States are counted by their compact vector, which names
+    exactly one frame, so this is a count of distinct observations.
+    """
+
+    def __init__(self, terminations: list[Termination], dqn_config: DQNConfig, n_actions: int,
+                 renderer: LayoutRenderer, timeout: int, learning: str = "intra") -> None:
+        from hypcli.options.learning import make_learner
+
+        self.terminations, self.timeout, self.n_actions, self.learning = terminations, timeout, n_actions, learning
+        self.learner = make_learner(learning, dqn_config, len(terminations), n_actions, renderer)
+        self.options = [Option(self, i) for i in range(len(terminations))]
+        self.count_bonus = dqn_config.count_bonus
+        self.visits: dict[bytes, int] = {}
+
+    def __len__(self) -> int:
+        return len(self.terminations)
+
+    def fires(self, state: np.ndarray) -> np.ndarray:
+        """Which options' hypotheses say their subgoal holds in `state`."""
+        return np.fromiter((t.holds(state) for t in self.terminations), dtype=bool,
+                           count=len(self.terminations))
+
+    def execute(self, index: int, env: DoorMultiKeyEnv, state: np.ndarray, learn: bool,
+                max_steps: int | None = None, eval_epsilon: float = 0.0,
+                rng: np.random.Generator | None = None) -> Execution:
+        """Run option `index` from `state`. Learning, the step's pseudo-reward for each option is
+        1 when its hypothesis fires on the next state (a terminal transition), else 0; a
+        timeout is an episode cut, not a terminal."""
+        limit = self.timeout if max_steps is None else min(self.timeout, max_steps)
+        steps, task_reward = 0, 0.0
+        holds = self.fires(state)
+        while True:
+            if not learn and rng is not None and rng.random() < eval_epsilon:
+                action = int(rng.integers(self.n_actions))
+            else:
+                action = self.learner.act(index, state, explore=learn)
+            _, reward, terminated, truncated, _ = env.step(action)
+            steps += 1
+            task_reward += float(reward)
+            next_state = env.get_state()
+            fires = self.fires(next_state)
+            cut = steps >= limit or truncated
+            if learn:
+                bonus = self.bonus(next_state) if self.count_bonus else 0.0
+                self.learner.observe(index, state, action, next_state, holds, fires, bonus,
+                                     bool(terminated), cut)
+            state, holds = next_state, fires
+            if fires[index] or terminated or cut:
+                return Execution(steps, task_reward, bool(fires[index]), bool(terminated), bool(truncated), state)
+
+    def bonus(self, state: np.ndarray) -> float:
+        """Count `state` as visited once more; its exploration bonus b / sqrt(n + 1)."""
+        key = np.asarray(state, dtype=np.int16).tobytes()
+        n = self.visits.get(key, 0)
+        self.visits[key] = n + 1
+        return self.count_bonus / float(np.sqrt(n + 1))
+
+    def save(self, directory: Path) -> None:
+        """The learner's full snapshot (weights, optimizer, step counts, replay) and the visit
+        counts, for resuming."""
+        directory.mkdir(parents=True, exist_ok=True)
+        self.learner.save(directory)
+        with open(directory / "visits.pkl", "wb") as fh:
+            pickle.dump(self.visits, fh)
+
+    def load(self, directory: Path) -> None:
+        self.learner.load(directory)
+        with open(directory / "visits.pkl", "rb") as fh:
+            self.visits = pickle.load(fh)
+
+
+class Option:
+    """One option of an `OptionSet`: its termination, executed by the set's learner."""
+
+    def __init__(self, option_set: OptionSet, index: int) -> None:
+        self.option_set, self.index = option_set, index
+        self.termination = option_set.terminations[index]
 
     @property
     def name(self) -> str:
         return self.termination.name
 
+    @property
+    def timeout(self) -> int:
+        return self.option_set.timeout
+
     def execute(self, env: DoorMultiKeyEnv, state: np.ndarray, learn: bool, max_steps: int | None = None,
                 eval_epsilon: float = 0.0, rng: np.random.Generator | None = None) -> Execution:
-        """Act from `state` until the hypothesis fires, the timeout, the task's end or `max_steps`.
-
-        Learning, the DQN gets pseudo-reward 1 when the hypothesis fires (a terminal
-        transition), else 0; a timeout is an episode cut, not a terminal.
-        """
-        self.agent.training = learn
-        limit = self.timeout if max_steps is None else min(self.timeout, max_steps)
-        steps, task_reward = 0, 0.0
-        while True:
-            if not learn and rng is not None and rng.random() < eval_epsilon:
-                action = int(rng.integers(self.n_actions))
-            else:
-                action = int(self.agent.act(state))
-            _, reward, terminated, truncated, _ = env.step(action)
-            steps += 1
-            task_reward += float(reward)
-            state = env.get_state()
-            fired = self.termination.holds(state)
-            cut = steps >= limit or truncated
-            done = fired or terminated
-            self.agent.observe(state, float(fired), done, cut)
-            if done or cut:
-                return Execution(steps, task_reward, fired, bool(terminated), bool(truncated), state)
-
-    def save(self, directory: Path, snapshot: bool = False) -> None:
-        """Weights and optimizer; `snapshot` adds step counters and replay, for resuming."""
-        (self.agent.save_snapshot if snapshot else self.agent.save)(str(directory))
-
-    def load(self, directory: Path, snapshot: bool = False) -> None:
-        (self.agent.load_snapshot if snapshot else self.agent.load)(str(directory))
+        return self.option_set.execute(self.index, env, state, learn, max_steps, eval_epsilon, rng)

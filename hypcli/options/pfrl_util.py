@@ -40,3 +40,32 @@ class RenderStates:
                  phi: Callable[[Any], Any]) -> torch.Tensor:
         frames = torch.from_numpy(self.renderer.render(np.stack([phi(s) for s in states])))
         return (frames.float() if self.as_float else frames).to(device)
+
+
+class RenderMaskedStates:
+    """pfrl `batch_states` callable for a masked controller: (state, mask) pairs -> (float
+    frames, bool masks)."""
+
+    def __init__(self, renderer: LayoutRenderer) -> None:
+        self.render = RenderStates(renderer, as_float=True)
+
+    def __call__(self, obs: Sequence[Any], device: torch.device,
+                 phi: Callable[[Any], Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        frames = self.render([o[0] for o in obs], device, phi)
+        masks = torch.from_numpy(np.stack([o[1] for o in obs])).to(device)
+        return frames, masks
+
+
+class FrameNormalizer(torch.nn.Module):
+    """pfrl's EmpiricalNormalization applied to the frames of (frames, mask) observations."""
+
+    def __init__(self, shape: tuple[int, ...], clip_threshold: float) -> None:
+        super().__init__()
+        pfrl = import_pfrl()
+        self.norm = pfrl.nn.EmpiricalNormalization(shape, clip_threshold=clip_threshold)
+
+    def experience(self, obs: tuple[torch.Tensor, torch.Tensor]) -> None:
+        self.norm.experience(obs[0])
+
+    def forward(self, obs: tuple[torch.Tensor, torch.Tensor], update: bool = True):
+        return self.norm(obs[0], update=update), obs[1]

@@ -28,7 +28,7 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
-from hypcli.options.option import DQNConfig, Option
+from hypcli.options.option import DQNConfig, Option, OptionSet
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
 from hypcli.progress import progress_bar
@@ -57,38 +57,40 @@ def load_terminations(classifiers: Path | None, renderer: LayoutRenderer,
 
 
 def make_options(terminations: list[Termination], dqn: DQNConfig, renderer: LayoutRenderer,
-                 timeout: int) -> list[Option]:
-    return [Option(t, dqn, N_ACTIONS, renderer, timeout) for t in terminations]
+                 timeout: int, learning: str = "intra") -> OptionSet:
+    return OptionSet(terminations, dqn, N_ACTIONS, renderer, timeout, learning)
 
 
-def save_options(options: list[Option], directory: Path) -> None:
-    """Each option's DQN snapshot (weights, optimizer, step count and replay) under
-    `directory/<index>/`, plus `options.json` naming them."""
-    directory.mkdir(parents=True, exist_ok=True)
-    for i, option in enumerate(options):
-        option.save(directory / str(i), snapshot=True)
-    table = [{"index": i, "name": o.name, "subgoal": o.termination.subgoal, "timeout": o.timeout}
-             for i, o in enumerate(options)]
+def save_options(options: OptionSet, directory: Path, env_steps: int) -> None:
+    """The learner's snapshot (weights, optimizer, step counts and replay) under `directory`,
+    plus `options.json` naming the options, their learner and the env steps spent training."""
+    options.save(directory)
+    index = {"learning": options.learning, "env_steps": env_steps, "timeout": options.timeout,
+             "options": [{"index": i, "name": o.name, "subgoal": o.termination.subgoal}
+                         for i, o in enumerate(options.options)]}
     with atomic_path(directory / "options.json") as tmp:
-        tmp.write_text(json.dumps(table, indent=1))
+        tmp.write_text(json.dumps(index, indent=1))
 
 
-def load_options(options: list[Option], directory: Path) -> None:
-    """Load DQN snapshots saved by `save_options`; the option names must match one to one.
+def load_options(options: OptionSet, directory: Path) -> int:
+    """Load a snapshot saved by `save_options`; the options and learner must match.
+    Returns the env steps its training took, which count against an agent's budget.
 
-    The step count comes back, so exploration goes on from where training left it instead of
-    restarting at epsilon 1, and so does the replay, so an option learning on in the agent keeps
-    its successes instead of refilling an empty replay from wherever the controller calls it.
+    The step counts come back, so exploration goes on from where training left it instead of
+    restarting at epsilon 1, and so does the replay, so the options keep their successes.
     """
-    index = Path(directory) / "options.json"
-    if not index.is_file():
+    path = Path(directory) / "options.json"
+    if not path.is_file():
         raise HypError(f"{directory} holds no options (no options.json)")
-    names = [row["name"] for row in json.loads(index.read_text())]
-    if names != [o.name for o in options]:
+    index = json.loads(path.read_text())
+    names = [row["name"] for row in index["options"]]
+    if names != [o.name for o in options.options]:
         raise HypError(f"the options in {directory} ({', '.join(names)}) do not match "
-                       f"({', '.join(o.name for o in options)})")
-    for i, option in enumerate(options):
-        option.load(Path(directory) / str(i), snapshot=True)
+                       f"({', '.join(o.name for o in options.options)})")
+    if index["learning"] != options.learning:
+        raise HypError(f"the options in {directory} learned with '{index['learning']}', not '{options.learning}'")
+    options.load(Path(directory))
+    return int(index["env_steps"])
 
 
 @dataclass
@@ -104,6 +106,7 @@ class TrainOptionsConfig:
     eval_episodes: int = 100
     eval_epsilon: float = 0.05
     chain_starts: float = 0.5
+    learning: str = "intra"
     subgoals: tuple[str, ...] | None = None
     grid_size: int = 8
     dqn: DQNConfig = field(default_factory=DQNConfig)
@@ -117,20 +120,20 @@ FIRED_MEMORY = 200
 """Recent states where an option fired, kept as chained starts for the other subgoals."""
 
 
-def train_options(options: list[Option], env: DoorMultiKeyEnv, steps: int, chain_starts: float,
+def train_options(options: OptionSet, env: DoorMultiKeyEnv, steps: int, chain_starts: float,
                   rng: np.random.Generator, on_round: Callable[[int], None] | None = None) -> None:
     """Train every option for `steps` env steps, round-robin, with chained starts (see module doc).
 
     `on_round(steps)` is told the env steps of each finished round.
     """
-    fired: list[deque[np.ndarray]] = [deque(maxlen=FIRED_MEMORY) for _ in options]
+    fired: list[deque[np.ndarray]] = [deque(maxlen=FIRED_MEMORY) for _ in options.options]
     done = [0] * len(options)
     while min(done) < steps:
-        for k, option in enumerate(options):
+        for k, option in enumerate(options.options):
             target = min(steps, done[k] + ROUND_STEPS)
             before = done[k]
             starts = [s for j, f in enumerate(fired)
-                      if options[j].termination.subgoal != option.termination.subgoal for s in f]
+                      if options.options[j].termination.subgoal != option.termination.subgoal for s in f]
             while done[k] < target:
                 env.reset()
                 if starts and rng.random() < chain_starts:
@@ -183,19 +186,19 @@ def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) ->
     env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size)
     env.reset(seed=config.task_seed)
     terminations, method = load_terminations(config.classifiers, env.renderer, config.subgoals)
-    options = make_options(terminations, config.dqn, env.renderer, config.timeout)
+    options = make_options(terminations, config.dqn, env.renderer, config.timeout, config.learning)
     rng = np.random.default_rng(config.seed)
     with progress_bar(show_progress) as bar:
         task = bar.add_task(f"train {len(options)} options", total=len(options) * config.steps)
         train_options(options, env, config.steps, config.chain_starts, rng,
                       on_round=lambda n: bar.advance(task, n))
         bar.update(task, info="evaluating")
-        evals = [evaluate_option(o, env, config.eval_episodes, config.eval_epsilon, rng) for o in options]
-    names = [o.name for o in options]
+        evals = [evaluate_option(o, env, config.eval_episodes, config.eval_epsilon, rng) for o in options.options]
+    names = [o.name for o in options.options]
     table = summarize(names, evals)
     staging = out.with_name(f"{out.name}.tmp-staging")
     shutil.rmtree(staging, ignore_errors=True)
-    save_options(options, staging / "options")
+    save_options(options, staging / "options", env_steps=len(options) * config.steps)
     np.savez(staging / "evaluations.npz", option=np.repeat(np.arange(len(options)), config.eval_episodes),
              **{k: np.concatenate([e[k] for e in evals]) for k in evals[0]})
     with open(staging / "summary.csv", "w", newline="") as fh:

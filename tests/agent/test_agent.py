@@ -47,14 +47,16 @@ def test_ppo_over_options_learns_the_sequence() -> None:
 
 def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) -> None:
     """End to end: `train-options` learns ground-truth DQN options, then PPO over them solves
-    a 6x6 task (optimum ~0.95: the goal ~15 steps away, reward 1 - 0.9 * steps / 100)."""
+    a 6x6 task (optimum ~0.95: the goal ~15 steps away, reward 1 - 0.9 * steps / 100). The
+    10,000 pretraining steps count against the agent's budget of 18,000."""
     dqn = DQNConfig(epsilon_decay_steps=1500)
     options = run_train_options(TrainOptionsConfig(out=tmp_path / "opts", task_seed=3, grid_size=6, steps=2000,
                                                    timeout=20, eval_episodes=10, dqn=dqn), show_progress=False)
-    run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=8000,
+    run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=18000,
                                 timeout=20, max_episode_steps=100, options_dir=options / "options",
                                 checkpoint=False, dqn=dqn), show_progress=False)
     episodes = json.loads((run / "records.json").read_text())["episodes"]
+    assert episodes[0][0] > 10000  # the x axis counts the pretraining
     assert np.mean([e[1] for e in episodes[:20]]) < 0.5
     assert json.loads((run / "run.json").read_text())["summary"]["final_mean_reward"] > 0.85
 

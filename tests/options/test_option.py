@@ -12,7 +12,7 @@ import pytest
 from hypcli.envs.doormultikey import STATE_SIZE, DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
-from hypcli.options import (DQNConfig, Option, PredicateTermination, TrainOptionsConfig,
+from hypcli.options import (DQNConfig, OptionSet, PredicateTermination, TrainOptionsConfig,
                             classifier_terminations, run_train_options)
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.train import evaluate_option, load_options, make_options, train_options
@@ -69,19 +69,22 @@ def test_bad_classifier_run_is_refused() -> None:
         PredicateTermination("Fly", env.layout)
 
 
-def test_option_learns_collect_red_key() -> None:
+@pytest.mark.parametrize("learning", ["separate", "intra"])
+def test_option_learns_collect_red_key(learning: str) -> None:
     """A perfect-hypothesis option learns CollectRedKey on a fixed 8x8 layout in 3000 steps."""
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=0)
     env.reset()
-    option = Option(PredicateTermination("CollectRedKey", env.layout), FAST_DQN, 7, env.renderer, 20)
-    train_options([option], env, 3000, chain_starts=0.5, rng=np.random.default_rng(0))
-    ev = evaluate_option(option, env, 100, 0.05, np.random.default_rng(0))
+    options = OptionSet([PredicateTermination("CollectRedKey", env.layout)], FAST_DQN, 7, env.renderer, 20,
+                        learning)
+    train_options(options, env, 3000, chain_starts=0.5, rng=np.random.default_rng(0))
+    ev = evaluate_option(options.options[0], env, 100, 0.05, np.random.default_rng(0))
     assert ev["fired"].mean() >= 0.8
     assert (ev["truth"] == ev["fired"]).all()  # a perfect hypothesis fires exactly on the truth
     assert ev["steps"][ev["fired"]].mean() < 6  # the key is 3 actions away
     # lean replay: compact int16 states, not frames, and well under 1 KB per transition
-    replay = option.agent.replay_buffer
+    learner = options.learner
+    replay = learner.agents[0].replay_buffer if learning == "separate" else learner.replay
     item = replay.memory.data[0][0]
     assert item["state"].dtype == np.int16 and item["state"].shape == (STATE_SIZE,)
     assert len(pickle.dumps(list(replay.memory.data))) / len(replay) < 1024
@@ -97,8 +100,9 @@ def test_chained_starts_begin_where_other_subgoals_fired() -> None:
         options = make_options([PredicateTermination(s, env.layout) for s in ("CollectRedKey", "OpenRedDoor")],
                                DQNConfig(replay_start_size=100_000), env.renderer, 10)  # no updates: fast
         starts: list[np.ndarray] = []
-        original = options[1].execute
-        options[1].execute = lambda e, state, **kw: starts.append(state.copy()) or original(e, state, **kw)
+        door = options.options[1]
+        original = door.execute
+        door.execute = lambda e, state, **kw: starts.append(state.copy()) or original(e, state, **kw)
         train_options(options, env, 1000, chain_starts=fraction, rng=np.random.default_rng(0))
         at_start = np.array([(s == env.layout.start_state()).all() for s in starts])
         holding_red = np.array([s[3] == 0 for s in starts])
@@ -123,11 +127,13 @@ def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
     env = DoorMultiKeyEnv(task_seed=3, size=6)
     terms = [PredicateTermination(s, env.layout) for s in ("CollectRedKey", "GoToGoal")]
     fresh = make_options(terms, DQNConfig(), env.renderer, 10)
-    load_options(fresh, out / "options")
-    assert [o.agent.t for o in fresh] == [300, 300]  # exploration resumes where training left it
-    assert all(len(o.agent.replay_buffer) > 0 for o in fresh)  # and so does the replay
+    assert load_options(fresh, out / "options") == 600  # the env steps the training took
+    assert fresh.learner.option_steps.tolist() == [300, 300]  # exploration resumes where it left off
+    assert len(fresh.learner.replay) == 600  # and so does the shared replay
     with pytest.raises(HypError, match="do not match"):
-        load_options(fresh[::-1], out / "options")
+        load_options(make_options(terms[::-1], DQNConfig(), env.renderer, 10), out / "options")
+    with pytest.raises(HypError, match="learned with 'intra', not 'separate'"):
+        load_options(make_options(terms, DQNConfig(), env.renderer, 10, "separate"), out / "options")
     with pytest.raises(HypError, match="exists"):
         run_train_options(config, show_progress=False)
     with pytest.raises(HypError, match="unknown subgoal"):
@@ -136,9 +142,10 @@ def test_train_options_outputs_and_reload(tmp_path: Path) -> None:
 
 def test_target_interval_must_be_multiple_of_update_interval() -> None:
     env = DoorMultiKeyEnv(task_seed=3, size=6)
-    with pytest.raises(HypError, match="multiple of the update interval 4"):
-        Option(PredicateTermination("GoToGoal", env.layout), DQNConfig(target_update_interval=10), 7,
-               env.renderer, 10)
+    for learning in ("intra", "separate"):
+        with pytest.raises(HypError, match="multiple of the update interval 4"):
+            OptionSet([PredicateTermination("GoToGoal", env.layout)], DQNConfig(target_update_interval=10), 7,
+                      env.renderer, 10, learning)
 
 
 def test_lazy_greedy_dqn_matches_stock_pfrl() -> None:

@@ -1,0 +1,215 @@
+"""How the options of an agent learn their policies: two learners behind one interface.
+
+`SeparateDQNs`: one pfrl DQN per option, which learns only from the steps it takes itself
+(each with its own prioritized replay). An option that is rarely run, or run from states where
+its subgoal is out of reach, rarely sees its reward.
+
+`IntraOptionDQN`: intra-option Q-learning (Sutton, Precup & Singh, 1999). Every transition
+that any skill takes is experience for every option: option o's pseudo-reward and termination
+are its own hypothesis evaluated on the next state, so Q_o(s, a) <- 1 if o fires in s', else
+gamma * max_a' Q_o(s', a'). Q-learning is off-policy, so this is sound whichever option acted.
+A transition from a state where o's hypothesis already holds is not o's experience (o would
+have ended there) and is left out of o's loss. Without that, every step taken while a key is
+held would teach the key's option that any action earns 1, and drown the few steps that
+actually pick the key up. All options share one prioritized replay of compact states (two
+22-byte states, the action and two bits per option), and one network: a shared grid torso with one Q-head per option, so one update
+trains all options for about the cost of one DQN's update. Each option keeps its own
+epsilon schedule over the steps it has run itself.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from hypcli.envs.render import LayoutRenderer
+from hypcli.errors import HypError
+from hypcli.options.networks import GridTorso, grid_of
+from hypcli.options.pfrl_util import import_pfrl
+
+LEARNING = ("intra", "separate")
+"""The option learners: intra-option Q-learning (shared) or one DQN per option."""
+
+
+class OptionLearner(Protocol):
+    """What an option set asks of the learner behind it."""
+
+    def act(self, index: int, state: np.ndarray, explore: bool) -> int: ...
+
+    def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
+                holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None: ...
+
+    def save(self, directory: Path) -> None: ...
+
+    def load(self, directory: Path) -> None: ...
+
+
+class RandomAction:
+    """A uniform random action from numpy's global generator (which pfrl seeds); picklable."""
+
+    def __init__(self, n_actions: int) -> None:
+        self.n_actions = n_actions
+
+    def __call__(self) -> int:
+        return int(np.random.randint(self.n_actions))
+
+
+def epsilon_greedy(config, n_actions: int):
+    """pfrl's linear epsilon decay with the DQN config's schedule."""
+    pfrl = import_pfrl()
+    return pfrl.explorers.LinearDecayEpsilonGreedy(
+        config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
+        random_action_func=RandomAction(n_actions))
+
+
+class SeparateDQNs:
+    """One lazy-greedy pfrl DQN per option; option i learns only from its own executions."""
+
+    def __init__(self, config, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
+        from hypcli.options.option import make_dqn
+
+        self.agents = [make_dqn(config, n_actions, renderer) for _ in range(n_options)]
+
+    def act(self, index: int, state: np.ndarray, explore: bool) -> int:
+        agent = self.agents[index]
+        agent.training = explore
+        return int(agent.act(state))
+
+    def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
+                holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None:
+        done = bool(fires[index]) or terminated
+        self.agents[index].observe(next_state, 1.0 if fires[index] else bonus, done, cut)
+
+    def save(self, directory: Path) -> None:
+        for i, agent in enumerate(self.agents):
+            agent.save_snapshot(str(directory / str(i)))
+
+    def load(self, directory: Path) -> None:
+        for i, agent in enumerate(self.agents):
+            agent.load_snapshot(str(directory / str(i)))
+
+
+class MultiHeadQ(nn.Module):
+    """Frames (N, C, H, W) uint8 -> Q-values (N, options, actions): one torso, a head per option."""
+
+    def __init__(self, n_options: int, n_actions: int, hidden: int, grid: tuple[int, int, int]) -> None:
+        super().__init__()
+        self.n_options, self.n_actions = n_options, n_actions
+        self.torso = GridTorso(3, hidden, grid=grid)
+        self.heads = nn.Linear(hidden, n_options * n_actions)
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.heads(self.torso(frames)).view(-1, self.n_options, self.n_actions)
+
+
+class IntraOptionDQN:
+    """Intra-option Q-learning for all options at once (see the module docstring).
+
+    Built from pfrl's parts: its `PrioritizedReplayBuffer` (a transition's priority is its
+    largest TD error over the options it teaches, so the rare step that opens the door is
+    replayed until every option has learned from it), its epsilon-greedy explorers and its DQN
+    loss (Huber, weighted by the importance weights). Updates every `update_interval` transitions after `replay_start_size`; the target network
+    is synchronised every `target_update_interval` transitions.
+    """
+
+    def __init__(self, config, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
+        pfrl = import_pfrl()
+        if config.target_update_interval % config.update_interval:
+            raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
+                           f"the update interval {config.update_interval}")
+        self.config, self.renderer, self.n_options = config, renderer, n_options
+        self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer))
+        self.target = copy.deepcopy(self.model).requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.lr, fused=True)
+        self.replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size)
+        self.explorers = [epsilon_greedy(config, n_actions) for _ in range(n_options)]
+        self.option_steps = np.zeros(n_options, dtype=np.int64)
+        self.transitions = 0
+
+    def _frames(self, states: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(self.renderer.render(states))
+
+    def greedy(self, index: int, state: np.ndarray) -> int:
+        with torch.no_grad():
+            return int(self.model(self._frames(np.asarray(state)[None]))[0, index].argmax())
+
+    def act(self, index: int, state: np.ndarray, explore: bool) -> int:
+        if not explore:
+            return self.greedy(index, state)
+        return int(self.explorers[index].select_action(int(self.option_steps[index]),
+                                                       lambda: self.greedy(index, state)))
+
+    def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
+                holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None:
+        self.replay.append(state=np.array(state, dtype=np.int16), action=int(action), reward=float(bonus),
+                           next_state=np.array(next_state, dtype=np.int16), is_state_terminal=terminated,
+                           holds=np.array(holds, dtype=bool), fires=np.array(fires, dtype=bool))
+        self.option_steps[index] += 1
+        self.transitions += 1
+        cfg = self.config
+        if len(self.replay) >= cfg.replay_start_size and self.transitions % cfg.update_interval == 0:
+            self.update()
+        if self.transitions % cfg.target_update_interval == 0:
+            self.target.load_state_dict(self.model.state_dict())
+
+    def td_errors(self, batch: list[dict]) -> tuple[torch.Tensor, torch.Tensor]:
+        """TD errors (batch, options), and which of them count: the options whose hypothesis
+        did not already hold in the transition's first state."""
+        states = np.stack([t["state"] for t in batch])
+        next_states = np.stack([t["next_state"] for t in batch])
+        actions = torch.tensor([t["action"] for t in batch])
+        fires = torch.from_numpy(np.stack([t["fires"] for t in batch]))
+        counts = ~torch.from_numpy(np.stack([t["holds"] for t in batch]))
+        terminal = torch.tensor([t["is_state_terminal"] for t in batch])
+        bonus = torch.tensor([t["reward"] for t in batch], dtype=torch.float32)
+        q = self.model(self._frames(states))
+        q_taken = q.gather(2, actions.view(-1, 1, 1).expand(-1, self.n_options, 1)).squeeze(2)
+        with torch.no_grad():
+            next_max = self.target(self._frames(next_states)).max(dim=2).values
+        done = fires | terminal[:, None]
+        reward = torch.where(fires, 1.0, bonus[:, None])
+        target = reward + self.config.gamma * (~done).float() * next_max
+        return q_taken - target, counts
+
+    def update(self) -> None:
+        batch = [episode[0] for episode in self.replay.sample(self.config.batch_size)]
+        errors, counts = self.td_errors(batch)
+        self.replay.update_errors((errors.detach().abs() * counts).max(dim=1).values.tolist())
+        weights = torch.tensor([t["weight"] for t in batch], dtype=torch.float32)
+        huber = F.smooth_l1_loss(errors, torch.zeros_like(errors), reduction="none")
+        loss = (huber * counts * weights[:, None]).sum() / counts.sum().clamp(min=1)
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+
+    def save(self, directory: Path) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        torch.save({"model": self.model.state_dict(), "target": self.target.state_dict(),
+                    "optimizer": self.optimizer.state_dict(), "option_steps": self.option_steps,
+                    "transitions": self.transitions}, directory / "intra.pt")
+        self.replay.save(str(directory / "replay.pkl"))
+
+    def load(self, directory: Path) -> None:
+        saved = torch.load(directory / "intra.pt", weights_only=False)
+        if saved["option_steps"].shape != self.option_steps.shape:
+            raise HypError(f"{directory} holds {len(saved['option_steps'])} options, not {self.n_options}")
+        self.model.load_state_dict(saved["model"])
+        self.target.load_state_dict(saved["target"])
+        self.optimizer.load_state_dict(saved["optimizer"])
+        self.option_steps, self.transitions = saved["option_steps"], int(saved["transitions"])
+        self.replay.load(str(directory / "replay.pkl"))
+
+
+def make_learner(learning: str, config, n_options: int, n_actions: int,
+                 renderer: LayoutRenderer) -> OptionLearner:
+    if learning == "intra":
+        return IntraOptionDQN(config, n_options, n_actions, renderer)
+    if learning == "separate":
+        return SeparateDQNs(config, n_options, n_actions, renderer)
+    raise HypError(f"unknown option learning '{learning}'; choose one of {', '.join(LEARNING)}")

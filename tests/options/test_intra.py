@@ -1,0 +1,124 @@
+"""Intra-option learning: every option learns from every step, with the target of its formula."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.predicates import predicate_table
+from hypcli.options import DQNConfig, OptionSet, PredicateTermination
+from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.train import evaluate_option
+
+FAST = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200)
+
+
+def two_options(env: DoorMultiKeyEnv, learning: str, config: DQNConfig = FAST) -> OptionSet:
+    terms = [PredicateTermination(s, env.layout) for s in ("CollectRedKey", "GoToGoal")]
+    return OptionSet(terms, config, 7, env.renderer, 20, learning)
+
+
+@pytest.mark.parametrize("learning,learns", [("intra", True), ("separate", False)])
+def test_an_option_learns_from_steps_another_option_takes(learning: str, learns: bool) -> None:
+    """Only GoToGoal ever runs (acting at random for the first 1500 steps); with intra-option
+    learning CollectRedKey still learns to pick up the key, with separate DQNs it cannot."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=0)
+    options = two_options(env, learning)
+    done = 0
+    while done < 4000:
+        env.reset()
+        done += options.execute(1, env, env.get_state(), learn=True).steps
+    ev = evaluate_option(options.options[0], env, 50, 0.05, np.random.default_rng(0))
+    assert (ev["fired"].mean() >= 0.8) == learns
+
+
+def test_td_errors_follow_the_intra_option_target() -> None:
+    """TD error = Q_o(s, a) - (r_o + gamma (1 - done_o) max Q'_o(s')), r_o = 1 when o fires in s'
+    else the count bonus, done_o = fired or task end; counted only where o did not hold in s."""
+    torch.manual_seed(0)
+    env = DoorMultiKeyEnv(task_seed=3)
+    env.reset(seed=3)
+    learner = two_options(env, "intra", DQNConfig(gamma=0.7)).learner
+    for p in learner.target.parameters():
+        p.data.normal_()
+    rng = np.random.default_rng(0)
+    batch = []
+    for i in range(6):
+        env.reset()
+        state = env.get_state()
+        action = int(rng.integers(7))
+        env.step(action)
+        next_state = env.get_state()
+        fires = np.array([i % 2 == 0, i == 3])
+        batch.append({"state": state, "action": action, "next_state": next_state, "reward": 0.01 * i,
+                      "is_state_terminal": i == 5, "holds": np.array([i == 1, False]), "fires": fires})
+    with torch.no_grad():
+        errors, counts = learner.td_errors(batch)
+    frames = lambda key: torch.from_numpy(env.renderer.render(np.stack([t[key] for t in batch])))  # noqa: E731
+    with torch.no_grad():
+        q, q_next = learner.model(frames("state")), learner.target(frames("next_state"))
+    for b, t in enumerate(batch):
+        for o in range(2):
+            fired = bool(t["fires"][o])
+            reward = 1.0 if fired else t["reward"]
+            done = fired or t["is_state_terminal"]
+            expected = float(q[b, o, t["action"]]) - (reward + 0.7 * (not done) * float(q_next[b, o].max()))
+            assert float(errors[b, o]) == pytest.approx(expected, rel=1e-5, abs=1e-5)
+            assert bool(counts[b, o]) == (not t["holds"][o])
+
+
+def test_execution_shows_the_learner_every_options_termination() -> None:
+    """Each step reaches the learner with both options' hypotheses before and after it."""
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    options = two_options(env, "intra")
+    seen = []
+    options.learner.observe = lambda *args: seen.append(args)
+    ex = options.execute(1, env, env.get_state(), learn=True)
+    assert len(seen) == ex.steps
+    for index, state, action, next_state, holds, fires, bonus, terminated, cut in seen:
+        truth = predicate_table(np.stack([state, next_state]), env.layout)
+        assert index == 1 and bonus == 0.0
+        assert holds.tolist() == [truth["CollectRedKey"][0], truth["GoToGoal"][0]]
+        assert fires.tolist() == [truth["CollectRedKey"][1], truth["GoToGoal"][1]]
+
+
+def test_count_bonus_decays_with_visits() -> None:
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    options = two_options(env, "intra", DQNConfig(count_bonus=0.5))
+    state = env.layout.start_state()
+    assert [options.bonus(state) for _ in range(4)] == pytest.approx([0.5, 0.5 / 2 ** 0.5, 0.5 / 3 ** 0.5, 0.25])
+
+
+@pytest.mark.parametrize("learning", ["intra", "separate"])
+def test_option_set_save_load_resumes_identically(tmp_path: Path, learning: str) -> None:
+    """Saved mid-training and loaded into a fresh set, the options go on exactly as the original."""
+    pfrl = import_pfrl()
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    config = DQNConfig(replay_start_size=50, epsilon_decay_steps=300, count_bonus=0.1)
+
+    def run(options: OptionSet, steps: int) -> list[int]:
+        env.reset(seed=3)
+        out, done = [], 0
+        while done < steps:
+            ex = options.execute(done % 2, env, env.get_state(), learn=True)
+            done += ex.steps
+            out.append(int(ex.state.sum()))
+            env.reset()
+        return out
+
+    pfrl.utils.set_random_seed(0)
+    original = two_options(env, learning, config)
+    run(original, 300)
+    original.save(tmp_path / "snap")
+    pfrl.utils.set_random_seed(1)
+    after_original = run(original, 300)
+    fresh = two_options(env, learning, config)
+    fresh.load(tmp_path / "snap")
+    pfrl.utils.set_random_seed(1)
+    assert run(fresh, 300) == after_original
