@@ -1,12 +1,9 @@
-"""Environments: DoorMultiKey (MiniGrid) and its ground-truth subgoal predicates."""
+"""Environments: DoorMultiKey (MiniGrid) and its ground-truth subgoal predicates.
 
-import gymnasium as gym
+DoorMultiKey is registered with gymnasium by `import hypcli` (see hypcli/__init__.py).
+"""
 
+from hypcli import DOORMULTIKEY_ID
 from hypcli.envs.doormultikey import DoorMultiKeyEnv, Layout, make_layout
-
-DOORMULTIKEY_ID = "hypcli/DoorMultiKey-v0"
-
-if DOORMULTIKEY_ID not in gym.registry:
-    gym.register(id=DOORMULTIKEY_ID, entry_point="hypcli.envs.doormultikey:DoorMultiKeyEnv")
 
 __all__ = ["DOORMULTIKEY_ID", "DoorMultiKeyEnv", "Layout", "make_layout"]

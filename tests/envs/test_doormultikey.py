@@ -111,3 +111,15 @@ def test_goal_rewards_and_terminates() -> None:
     env.set_state(state)
     _, reward, terminated, _, _ = env.step(Actions.forward)
     assert terminated and reward > 0
+
+
+def test_import_hypcli_registers_the_env() -> None:
+    """A fresh interpreter: `import hypcli` alone makes gym.make find the env."""
+    import subprocess
+    import sys
+
+    code = ("import gymnasium as gym, hypcli; env = gym.make('hypcli/DoorMultiKey-v0', task_seed=3); "
+            "obs, _ = env.reset(); print(type(env.unwrapped).__name__, getattr(obs, 'shape', None))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("DoorMultiKeyEnv")
