@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hypcli import __version__
+from hypcli.runfolder import locked, remove_stale_temps, temp_name
 
 _PACKAGES = ("torch", "numpy", "gymnasium", "minigrid", "h5py", "pfrl", "ale-py")
 
@@ -77,21 +78,26 @@ def atomic_path(final: Path) -> Iterator[Path]:
     """Yield a temporary path beside `final`; rename it onto `final` only on success.
 
     An interrupted or failed write removes the temporary file, and a killed process leaves
-    it under a `.tmp-<pid>` name, never under the finished name. Ctrl-C during the write is
-    honoured when the write ends: the file is discarded and KeyboardInterrupt raised.
+    it under a `.tmp-<pid>` name, never under the finished name; such leftovers of dead
+    processes are removed here, on the next write to the name. The name is locked while it is
+    written, so a second writer refuses (HypError) instead of silently replacing the first.
+    Ctrl-C during the write is honoured when the write ends: the file is discarded and
+    KeyboardInterrupt raised.
     """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.with_name(f"{final.name}.tmp-{os.getpid()}")
-    try:
-        with _deferred_sigint() as interrupted:
-            yield tmp
-        if interrupted[0]:
-            raise KeyboardInterrupt
-        os.replace(tmp, final)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    tmp = temp_name(final)
+    with locked(final):
+        remove_stale_temps(final)
+        try:
+            with _deferred_sigint() as interrupted:
+                yield tmp
+            if interrupted[0]:
+                raise KeyboardInterrupt
+            os.replace(tmp, final)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
 
 
 def write_text(path: Path, text: str) -> None:

@@ -1,0 +1,251 @@
+"""Outputs and inputs every command shares: checked, locked and staged output paths, and
+guarded reads of JSON and model files.
+
+- `claim_output` checks an output path is usable before any work starts and locks its name
+  for the whole command, so a second writer refuses at once instead of overwriting.
+- `locked` holds an exclusive `fcntl.flock` on `NAME.lock` beside the output; the lock file
+  is removed on release.
+- `remove_stale_temps` deletes the `NAME.tmp-PID` files and folders that a killed process left.
+- `replacing` builds a new run folder beside an old one and swaps it in only when complete.
+- `loading`, `read_json` and `load_torch_file` turn damaged files into one-line `HypError`s.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import fcntl
+import glob
+import json
+import os
+import pickle
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from hypcli.errors import HypError
+
+TEMP_MARK = ".tmp-"
+"""Temporary outputs are named NAME.tmp-PID: the writer's process id follows the mark."""
+
+DAMAGED = (OSError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, IndexError,
+           ValueError, TypeError, AttributeError, RuntimeError, UnicodeDecodeError)
+"""What torch, pickle, numpy and json raise on truncated, foreign or garbage files."""
+
+
+# -- output paths -----------------------------------------------------------------------------
+
+def check_output(path: Path, *, folder: bool) -> None:
+    """Refuse an output that cannot be written, before the work that would fill it starts.
+
+    `folder` says whether the output is a folder (a run, figures) or a file. Refused: a file
+    where a folder is wanted and the reverse, a parent that is a file, and a place this
+    process cannot create files in (read-only, /proc, no permission).
+    """
+    path = Path(path)
+    if path.is_dir() and not folder:
+        raise HypError(f"{path} is a directory; name a file to write")
+    if path.exists() and not path.is_dir() and folder:
+        raise HypError(f"{path} is a file; name a folder to write into")
+    base = path if folder and path.is_dir() else path.parent
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise HypError(f"cannot write {path}: {base} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=base, prefix=".hyp-write-check-")
+    except OSError as exc:
+        raise HypError(f"cannot write {path}: cannot create files in {base} "
+                       f"({exc.strerror or exc.__class__.__name__})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+_held: dict[str, list[int]] = {}  # lock file -> [fd, depth]: this process's locks, reentrant
+
+
+@contextlib.contextmanager
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the name `path` (file or folder) while the block runs.
+
+    Another process holding it makes this raise HypError at once. Reentrant within a process,
+    so a command that claimed its output can write files under that name through atomic_path.
+    """
+    lock = Path(os.path.abspath(Path(path).with_name(Path(path).name + ".lock")))
+    key = str(lock)
+    if key in _held:
+        _held[key][1] += 1
+        try:
+            yield
+        finally:
+            _held[key][1] -= 1
+        return
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise HypError(f"{path} is being written by another process (pid {holder}); wait "
+                           f"for it to finish or choose another output") from None
+        try:  # the holder before us may have removed the file we opened: lock the new one
+            same = os.path.samestat(os.fstat(fd), os.stat(lock))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, str(os.getpid()).encode(), 0)
+    _held[key] = [fd, 1]
+    try:
+        yield
+    finally:
+        del _held[key]
+        with contextlib.suppress(FileNotFoundError):
+            lock.unlink()
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def claim_output(path: Path, *, folder: bool) -> Iterator[Path]:
+    """`check_output`, then `locked` for the rest of the command; yields `path`."""
+    check_output(path, folder=folder)
+    with locked(path):
+        yield Path(path)
+
+
+# -- temporary names --------------------------------------------------------------------------
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def temp_name(final: Path) -> Path:
+    """Where this process builds `final` before renaming it into place."""
+    return final.with_name(f"{final.name}{TEMP_MARK}{os.getpid()}")
+
+
+def remove_stale_temps(final: Path) -> None:
+    """Delete temporary copies of `final` whose writing process is no longer alive."""
+    final = Path(final)
+    prefix = final.name + TEMP_MARK
+    for stale in final.parent.glob(glob.escape(prefix) + "*"):
+        pid = stale.name[len(prefix):]
+        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+            continue
+        if stale.is_dir() and not stale.is_symlink():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                stale.unlink()
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux renameat2); False where the system cannot."""
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except AttributeError:
+        return False
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def replace_folder(new: Path, old: Path) -> None:
+    """Put folder `new` in the place of `old` (which may exist); the old one is deleted after.
+
+    The swap is a single step where Linux allows it; a process killed right after leaves the
+    old run under `new`'s temporary name, removed by the next write to that name.
+    """
+    if old.exists():
+        if not _exchange(new, old):
+            shutil.rmtree(old)
+            new.rename(old)
+            return
+        shutil.rmtree(new)
+    else:
+        new.rename(old)
+
+
+@contextlib.contextmanager
+def replacing(out: Path, force: bool) -> Iterator[Path]:
+    """Yield the folder a new run is written into.
+
+    Without an existing `out` that is `out` itself. With one and `force`, it is a temporary
+    folder beside it that replaces `out` only when the block finishes: a run that fails or is
+    killed leaves the old run as it was. The caller checks that `out` may be replaced.
+    """
+    out = Path(out)
+    remove_stale_temps(out)
+    if not (force and out.exists()):
+        yield out
+        return
+    staging = temp_name(out)
+    staging.mkdir(parents=True)
+    try:
+        yield staging
+        replace_folder(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+# -- reading ----------------------------------------------------------------------------------
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    line = text.splitlines()[0] if text else ""
+    return f"{exc.__class__.__name__}: {line[:120]}" if line else exc.__class__.__name__
+
+
+@contextlib.contextmanager
+def loading(path: Path, what: str = "a hypcli file") -> Iterator[None]:
+    """Turn what a damaged, truncated or foreign file raises while read into one HypError."""
+    try:
+        yield
+    except HypError:
+        raise
+    except FileNotFoundError as exc:
+        raise HypError(f"{path}: missing {Path(exc.filename).name if exc.filename else 'file'}"
+                       ) from None
+    except DAMAGED as exc:
+        raise HypError(f"{path}: damaged or not {what} ({_first_line(exc)})") from None
+
+
+def read_json(path: Path, what: str = "JSON record") -> Any:
+    """A JSON file's content; one-line HypError when it is missing or not valid JSON."""
+    path = Path(path)
+    if not path.is_file():
+        raise HypError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
+    with loading(path, f"a {what}"):
+        return json.loads(path.read_text())
+
+
+def load_torch_file(path: Path, what: str = "a hypcli model file") -> Any:
+    """torch.load of a hypcli file (weights only, on the CPU) through the `loading` guard."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise HypError(f"{path}: no such file")
+    with loading(path, what):
+        return torch.load(path, map_location="cpu", weights_only=True)
