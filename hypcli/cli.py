@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+import math
 import sys
+from collections import Counter
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 from rich.console import Console
 
 from hypcli import __version__
 from hypcli.errors import HypError
+from hypcli.runfolder import claim_output
 
 app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
@@ -22,22 +26,60 @@ out = Console()
 err = Console(stderr=True)
 
 
-def parse_seeds(text: str) -> list[int]:
-    """'0', '1,2' or '3-9' (ranges inclusive) -> a list of seeds."""
+MAX_SEED = 2**31 - 1
+"""The largest seed: task seeds are stored as int32, and every RNG hypcli seeds takes it."""
+
+
+def parse_seeds(text: str, what: str = "seeds") -> list[int]:
+    """'0', '1,2' or '3-9' (ranges inclusive) -> a list of distinct seeds in 0..MAX_SEED."""
     seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            part = part.strip()
-            if "-" in part[1:]:
-                lo, hi = part.split("-", 1) if not part.startswith("-") else (part, part)
-                seeds.extend(range(int(lo), int(hi) + 1))
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise HypError(f"cannot read seeds '{text}': use e.g. 0, 1,2 or 3-9") from None
-    if not seeds or any(s < 0 for s in seeds):
-        raise HypError(f"cannot read seeds '{text}': seeds are non-negative integers")
+    for part in (p.strip() for p in text.split(",")):
+        if part.startswith("-"):
+            raise HypError(f"cannot read {what} '{text}': {what} are non-negative integers")
+        lo, dash, hi = part.partition("-")
+        try:
+            first, last = int(lo), int(hi) if dash else int(lo)
+        except ValueError:
+            raise HypError(f"cannot read {what} '{text}': use e.g. 0, 1,2 or 3-9") from None
+        if last < first:
+            raise HypError(f"cannot read {what} '{text}': the range {part} is reversed; "
+                           f"write {last}-{first}")
+        if last > MAX_SEED:
+            raise HypError(f"cannot read {what} '{text}': {last} is too large (at most {MAX_SEED})")
+        seeds.extend(range(first, last + 1))
+    repeated = sorted(s for s, n in Counter(seeds).items() if n > 1)
+    if repeated:
+        raise HypError(f"cannot read {what} '{text}': {repeated[0]} is given more than once")
     return seeds
+
+
+class FiniteFloat:
+    """Parser of a float option that refuses nan and inf (they would train on NaN losses) and,
+    with bounds, values outside [lo, hi]."""
+
+    def __init__(self, lo: float | None = None, hi: float | None = None) -> None:
+        self.lo, self.hi = lo, hi
+
+    def __call__(self, text: Any) -> float:
+        try:
+            number = float(text)
+        except (TypeError, ValueError):
+            raise typer.BadParameter(f"{text!r} is not a number") from None
+        if not math.isfinite(number):
+            raise typer.BadParameter(f"{text} is not a finite number")
+        if (self.lo is not None and number < self.lo) or (self.hi is not None and number > self.hi):
+            raise typer.BadParameter(f"{text} is not in the range {self.lo}<=x<={self.hi}")
+        return number
+
+
+def seed_option(help: str) -> Any:
+    """A seed option: a non-negative integer no larger than MAX_SEED."""
+    return typer.Option(min=0, max=MAX_SEED, help=help)
+
+
+def float_option(help: str, lo: float | None = None, hi: float | None = None) -> Any:
+    """A float option checked by FiniteFloat."""
+    return typer.Option(parser=FiniteFloat(lo, hi), help=help)
 
 
 def _version(value: bool) -> None:
@@ -61,7 +103,7 @@ def collect_minigrid_cmd(
         "--unlabeled", help="Mark the file as unlabeled: its true labels are kept for evaluation only.")] = False,
     random_placements: Annotated[int, typer.Option(
         min=0, help="Random agent/key/door placements per seed, beyond the systematic states.")] = 500,
-    rng_seed: Annotated[int, typer.Option(help="Seed of the random placements.")] = 0,
+    rng_seed: Annotated[int, seed_option("Seed of the random placements.")] = 0,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
@@ -72,9 +114,10 @@ def collect_minigrid_cmd(
 
     config = MiniGridCollectConfig(seeds=parse_seeds(seeds), out=out_path, unlabeled=unlabeled,
                                    random_placements=random_placements, rng_seed=rng_seed, force=force)
-    if out_path.exists() and not force:
-        raise HypError(f"{out_path} exists; pass --force to overwrite it")
-    path = collect_minigrid(config, show_progress=not quiet)
+    with claim_output(out_path, folder=False):
+        if out_path.exists() and not force:
+            raise HypError(f"{out_path} exists; pass --force to overwrite it")
+        path = collect_minigrid(config, show_progress=not quiet)
     ds = open_dataset(path, load_observations=False)
     out.print(describe(ds)[1])
     out.print(f"wrote {path} ({len(ds)} states)")
@@ -90,11 +133,12 @@ def inspect_cmd(
     from hypcli.data.inspect import describe, save_montage
     from hypcli.data.schema import open_dataset
 
-    ds = open_dataset(file, load_observations=montage is not None)
-    for table in describe(ds):
-        out.print(table)
-    if montage is not None:
-        out.print(f"montage: {save_montage(ds, montage, per_class=per_class)}")
+    with claim_output(montage, folder=False) if montage is not None else contextlib.nullcontext():
+        ds = open_dataset(file, load_observations=montage is not None)
+        for table in describe(ds):
+            out.print(table)
+        if montage is not None:
+            out.print(f"montage: {save_montage(ds, montage, per_class=per_class)}")
 
 
 @collect_app.command("montezuma")
@@ -107,7 +151,7 @@ def collect_montezuma_cmd(
     unlabeled: Annotated[bool, typer.Option(
         "--unlabeled", help="Mark the file as unlabeled (labels kept for evaluation only); "
                             "rooms without ladders are allowed.")] = False,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of the placements and random walks.")] = 0,
+    seed: Annotated[int, seed_option("Seed of the placements and random walks.")] = 0,
     offset: Annotated[int, typer.Option(
         min=0, help="Placements at x offsets -OFFSET..+OFFSET around each ladder base and top.")] = 14,
     placement_steps: Annotated[int, typer.Option(
@@ -126,15 +170,13 @@ def collect_montezuma_cmd(
 
     room_list: Optional[list[int]] = None
     if rooms is not None and rooms.strip().lower() != "all":
-        try:
-            room_list = parse_seeds(rooms)
-        except HypError:
-            raise HypError(f"cannot read rooms '{rooms}': use e.g. 1, 1,0,4 or 3-9") from None
+        room_list = parse_seeds(rooms, "rooms")
     config = MontezumaCollectConfig(rooms=room_list, out=out_path, unlabeled=unlabeled, seed=seed,
                                     offset=offset, placement_steps=placement_steps,
                                     explore_episodes=explore_episodes, explore_steps=explore_steps,
                                     force=force)
-    result = collect_montezuma(config, show_progress=not quiet)
+    with claim_output(out_path, folder=False):
+        result = collect_montezuma(config, show_progress=not quiet)
     table = Table(title="rooms")
     for col in ("room", "states", "positive", "descents settled"):
         table.add_column(col, justify="right")
@@ -157,7 +199,7 @@ def train_classifiers_cmd(
         help="A subgoal, a comma-separated list, or 'all'. (default: all)")] = None,
     method: Annotated[Optional[str], typer.Option(
         help="cnn, standard, divdis or dbat. (default: divdis)")] = None,
-    seed: Annotated[Optional[int], typer.Option(min=0, help="Seed of init and batches. (default: 0)")] = None,
+    seed: Annotated[Optional[int], seed_option("Seed of init and batches. (default: 0)")] = None,
     out_path: Annotated[Optional[Path], typer.Option(
         "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
     preset: Annotated[Optional[str], typer.Option(
@@ -165,13 +207,13 @@ def train_classifiers_cmd(
              "(default: the data's domain)")] = None,
     arch: Annotated[Optional[str], typer.Option(help="nature (the paper's) or small.")] = None,
     members: Annotated[Optional[int], typer.Option(help="Members per subgoal (k).")] = None,
-    lr: Annotated[Optional[float], typer.Option(help="Adam learning rate.")] = None,
-    diversity_weight: Annotated[Optional[float], typer.Option(
-        help="Weight of the DivDis (or D-BAT) diversity term.")] = None,
-    marginal_weight: Annotated[Optional[float], typer.Option(
-        help="Weight of DivDis's marginal regulariser, KL(member's mean prediction || label "
+    lr: Annotated[Optional[float], float_option("Adam learning rate.")] = None,
+    diversity_weight: Annotated[Optional[float], float_option(
+        "Weight of the DivDis (or D-BAT) diversity term.")] = None,
+    marginal_weight: Annotated[Optional[float], float_option(
+        "Weight of DivDis's marginal regulariser, KL(member's mean prediction || label "
              "frequencies) on unlabeled data. (default: 0, as the paper)")] = None,
-    l2: Annotated[Optional[float], typer.Option(help="L2 regularisation (Adam weight_decay).")] = None,
+    l2: Annotated[Optional[float], float_option("L2 regularisation (Adam weight_decay).")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
     unlabeled_batch_size: Annotated[Optional[int], typer.Option(
         help="Unlabeled samples per step.")] = None,
@@ -207,7 +249,7 @@ def eval_classifiers_cmd(
     best_by: Annotated[str, typer.Option(
         help="Metric that picks the best member: accuracy, balanced_accuracy, precision, recall.")]
         = "accuracy",
-    threshold: Annotated[float, typer.Option(help="Probability above which a member says 'holds'.")]
+    threshold: Annotated[float, float_option("Probability above which a member says 'holds'.")]
         = 0.5,
 ) -> None:
     """Accuracy, balanced accuracy, precision and recall per member, dataset and subgoal."""
@@ -225,14 +267,15 @@ def saliency_cmd(
         help="Subgoal(s), comma-separated, or all. (default: all)")] = None,
     num: Annotated[int, typer.Option(min=1, help="Examples per subgoal, half positive.")] = 6,
     indices: Annotated[Optional[str], typer.Option(help="Explicit sample indices, e.g. 0,5,17.")] = None,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of the example choice.")] = 0,
-    smooth: Annotated[float, typer.Option(
-        help="Gaussian blur (pixels) of the drawn maps; 0 draws raw gradients.")] = 1.5,
+    seed: Annotated[int, seed_option("Seed of the example choice.")] = 0,
+    smooth: Annotated[float, float_option(
+        "Gaussian blur (pixels) of the drawn maps; 0 draws raw gradients.")] = 1.5,
 ) -> None:
     """Input-gradient saliency of every member (red raises, blue lowers p(subgoal holds))."""
     from hypcli.classifiers.commands import saliency_cmd as run_saliency
 
-    run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
+    with claim_output(out_dir, folder=True):
+        run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
 
 
 # DQN options shared by train-options and run-agent (the defaults stay with each command)
@@ -248,14 +291,14 @@ def train_options_cmd(
     out_path: Annotated[Path, typer.Option("--out", help="Output folder.")],
     classifiers: Annotated[Optional[Path], typer.Option(
         help="A classifier run (`hyp train-classifiers`); omit for ground-truth (perfect) options.")] = None,
-    task_seed: Annotated[int, typer.Option(min=0, help="The task (layout seed) to train in.")] = 3,
+    task_seed: Annotated[int, seed_option("The task (layout seed) to train in.")] = 3,
     steps: Annotated[int, typer.Option(min=1, help="Env steps of training per option.")] = 20_000,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of networks, exploration and replay.")] = 0,
+    seed: Annotated[int, seed_option("Seed of networks, exploration and replay.")] = 0,
     timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = 50,
     eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation executions per option.")] = 100,
-    chain_starts: Annotated[float, typer.Option(min=0.0, max=1.0, help=(
+    chain_starts: Annotated[float, float_option(
         "Fraction of training executions that start where an option of another subgoal fired "
-        "(the rest start at the task's start state)."))] = 0.5,
+        "(the rest start at the task's start state).", 0.0, 1.0)] = 0.5,
     subgoals: Annotated[Optional[str], typer.Option(help="Comma-separated subset of subgoals.")] = None,
     epsilon_decay_steps: EpsilonDecaySteps = 8_000,
     replay_start_size: ReplayStartSize = 1_000,
@@ -278,7 +321,8 @@ def train_options_cmd(
                                 dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
                                               replay_start_size=replay_start_size,
                                               target_update_interval=target_update_interval), force=force)
-    path = run_train_options(config, show_progress=not quiet)
+    with claim_output(out_path, folder=True):
+        path = run_train_options(config, show_progress=not quiet)
     import json as _json
 
     table = Table(title=f"options in task {task_seed} ({eval_episodes} executions each)")
@@ -298,10 +342,10 @@ def run_agent_cmd(
     out_path: Annotated[Path, typer.Option("--out", help="Output folder.")],
     classifiers: Annotated[Optional[Path], typer.Option(
         help="The classifier run whose members become options (divdis, standard, cnn).")] = None,
-    task_seed: Annotated[int, typer.Option(min=0, help="The task (layout seed); use seeds the "
-                                                       "classifiers never saw (3-9).")] = 3,
+    task_seed: Annotated[int, seed_option("The task (layout seed); use seeds the classifiers "
+                                          "never saw (3-9).")] = 3,
     steps: Annotated[int, typer.Option(min=1, help="Env steps to train for, in all.")] = 200_000,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of networks, exploration and replay.")] = 0,
+    seed: Annotated[int, seed_option("Seed of networks, exploration and replay.")] = 0,
     timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = 50,
     options: Annotated[Optional[Path], typer.Option(
         help="Start the options from `hyp train-options` output (its options/ folder or the run).")] = None,
@@ -332,7 +376,8 @@ def run_agent_cmd(
                          dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
                                        replay_start_size=replay_start_size,
                                        target_update_interval=target_update_interval))
-    path = run_agent(config, show_progress=not quiet)
+    with claim_output(out_path, folder=True):
+        path = run_agent(config, show_progress=not quiet)
     summary = _json.loads((path / "run.json").read_text())["summary"]
     out.print(f"{method} on task {task_seed}: {summary['episodes']} episodes, final mean reward "
               f"{summary['final_mean_reward']:.3f}, most chosen {summary['most_chosen']}")
@@ -350,7 +395,8 @@ def plot_cmd(
     """Draw Figure 5 (reward over training per method) and Figure 6 (termination positions)."""
     from hypcli.experiments.plots import make_figures
 
-    paths, table = make_figures(runs, out_dir, subgoal=subgoal, method=method)
+    with claim_output(out_dir, folder=True):
+        paths, table = make_figures(runs, out_dir, subgoal=subgoal, method=method)
     for row in table:
         out.print(f"{row['method']:>9}: final mean reward {row['final_mean_reward']:.3f} "
                   f"+- {row['final_se']:.3f} over {row['runs']} runs")
@@ -392,7 +438,8 @@ def montezuma_classifier_cmd(
         methods=tuple(m.strip() for m in methods.split(",") if m.strip()), epochs=epochs,
         threads=threads, force=force, show_progress=not quiet,
         **({"rooms": room_order} if room_order is not None else {}))
-    path = run_montezuma_classifier(config)
+    with claim_output(out_path, folder=True):
+        path = run_montezuma_classifier(config)
     summary = _json.loads((path / "results.json").read_text())["summary"]
     last = max(e["n_rooms"] for e in summary)
     table = Table(title="best member, mean +- std over seeds (Figure 2 at 1 and at "
@@ -439,7 +486,8 @@ def montezuma_policy_cmd(
         seeds=tuple(parse_seeds(seeds)) if seeds is not None else None,
         methods=tuple(m.strip() for m in methods.split(",") if m.strip()) if methods else None,
         steps=steps, executions=executions, threads=threads, force=force, show_progress=not quiet)
-    path = run_montezuma_policy(config)
+    with claim_output(out_path, folder=True):
+        path = run_montezuma_policy(config)
     summary = _json.loads((path / "results.json").read_text())["summary"]
     table = Table(title="mean distance from termination to the nearest ladder base (Figure 3)")
     for col in ("method", "rooms", "mean distance", "fired", "in target room", "unscored", "seeds"):

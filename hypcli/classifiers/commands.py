@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from rich.table import Table
 from hypcli.classifiers.config import METHODS, PRESET_KEYS, ClassifierConfig, resolve_config
 from hypcli.classifiers.run import DATA_FILE, ClassifierRun, read_config, read_run_record
 from hypcli.errors import HypError
+from hypcli.runfolder import claim_output
 
 
 def _check_method(method: str | None) -> None:
@@ -33,47 +35,54 @@ def train_command(*, labeled: list[Path], unlabeled: list[Path], subgoal: str | 
                   overrides: dict[str, Any], resume: bool, force: bool, quiet: bool,
                   print_config: bool, console: Console) -> ClassifierRun | None:
     """Resolve the config, open the data, train; returns the finished run (None for
-    --print-config)."""
+    --print-config). The run folder is checked and locked before any data is read."""
     from hypcli.classifiers.train import load_training_data, train_classifiers
 
     _check_method(method)
-    if resume:
-        if out is None:
-            raise HypError("--resume needs --out, the run folder to continue")
-        read_run_record(out)
-        recorded = read_config(out)
-        wanted_dict = recorded.to_dict()
-        given = {"method": method, "seed": seed, "preset": preset, **overrides}
-        wanted_dict.update({k: v for k, v in given.items() if v is not None})
-        wanted = ClassifierConfig.from_dict(wanted_dict)
-        if subgoal is not None and subgoal != "all" and \
-                tuple(s.strip() for s in subgoal.split(",")) != recorded.subgoals:
-            raise HypError(f"--resume: --subgoal {subgoal} differs from the run's "
-                           f"{','.join(recorded.subgoals)}")
-        labeled = labeled or _recorded_paths(out, "labeled")
-        unlabeled = unlabeled or _recorded_paths(out, "unlabeled")
-        domain, data = load_training_data(labeled, unlabeled, ",".join(recorded.subgoals),
-                                          recorded.method)
-        config = wanted
-    else:
+    if resume and out is None:
+        raise HypError("--resume needs --out, the run folder to continue")
+    if not resume:
         method = method or "divdis"
         seed = 0 if seed is None else seed
-        domain, data = load_training_data(labeled, unlabeled, subgoal or "all", method)
-        config = resolve_config(domain, preset, method=method, seed=seed, **overrides)
-        config.subgoals = data.subgoals
-        if unlabeled and not config.uses_unlabeled:
-            console.print(f"note: method {method} does not use unlabeled data; "
-                          f"ignoring {len(unlabeled)} --unlabeled file(s)")
-    if print_config:
-        console.print(preset_yaml(config), highlight=False, markup=False, soft_wrap=True)
-        return None
-    out = out or Path("runs/classifiers") / f"{config.method}-s{config.seed}"
-    try:
-        run = train_classifiers(config, data, out, resume=resume, force=force,
-                                show_progress=not quiet)
-    except KeyboardInterrupt:
-        console.print(f"interrupted: continue with `hyp train-classifiers --resume --out {out}`")
-        raise
+    out = out or Path("runs/classifiers") / f"{method}-s{seed}"
+    with contextlib.ExitStack() as claim:
+        if not print_config:
+            claim.enter_context(claim_output(out, folder=True))
+        if resume:
+            read_run_record(out)
+            recorded = read_config(out)
+            wanted_dict = recorded.to_dict()
+            given = {"method": method, "seed": seed, "preset": preset, **overrides}
+            wanted_dict.update({k: v for k, v in given.items() if v is not None})
+            wanted = ClassifierConfig.from_dict(wanted_dict)
+            if subgoal is not None and subgoal != "all" and \
+                    tuple(s.strip() for s in subgoal.split(",")) != recorded.subgoals:
+                raise HypError(f"--resume: --subgoal {subgoal} differs from the run's "
+                               f"{','.join(recorded.subgoals)}")
+            labeled = labeled or _recorded_paths(out, "labeled")
+            unlabeled = unlabeled or _recorded_paths(out, "unlabeled")
+            domain, data = load_training_data(labeled, unlabeled, ",".join(recorded.subgoals),
+                                              recorded.method)
+            config = wanted
+        else:
+            assert method is not None and seed is not None
+            domain, data = load_training_data(labeled, unlabeled, subgoal or "all", method)
+            config = resolve_config(domain, preset, method=method, seed=seed, **overrides)
+            config.subgoals = data.subgoals
+            if unlabeled and not config.uses_unlabeled:
+                console.print(f"note: method {method} does not use unlabeled data; "
+                              f"ignoring {len(unlabeled)} --unlabeled file(s)")
+        if print_config:
+            console.print(preset_yaml(config), highlight=False, markup=False, soft_wrap=True)
+            return None
+        replaces = force and not resume and out.exists()
+        try:
+            run = train_classifiers(config, data, out, resume=resume, force=force,
+                                    show_progress=not quiet)
+        except KeyboardInterrupt:
+            console.print(f"interrupted: the run in {out} is kept as it was" if replaces else
+                          f"interrupted: continue with `hyp train-classifiers --resume --out {out}`")
+            raise
     console.print(train_summary(run))
     console.print(f"wrote {run.path} ({run.record.get('train_seconds', 0):.1f} s of training)")
     return run
@@ -115,10 +124,12 @@ def eval_command(run_path: Path, data: list[Path], json_out: Path | None, best_b
     if not 0.0 < threshold < 1.0:
         raise HypError(f"--threshold must be between 0 and 1, not {threshold}")
     run = load_classifier_run(run_path)
-    record = evaluate_run(run, data, best_by=best_by, threshold=threshold)
-    for table in tables(record):
-        console.print(table)
-    path = save_json(record, json_out or default_json_path(run, data))
+    path = json_out or default_json_path(run, data)
+    with claim_output(path, folder=False):
+        record = evaluate_run(run, data, best_by=best_by, threshold=threshold)
+        for table in tables(record):
+            console.print(table)
+        save_json(record, path)
     console.print(f"wrote {path}")
     return path
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from importlib import resources
 from pathlib import Path
@@ -81,8 +82,9 @@ class ClassifierConfig:
             raise HypError(f"method {self.method} needs at least 2 members (use cnn for one)")
         for name in ("lr", "diversity_weight", "marginal_weight", "l2"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
-                raise HypError(f"{name} must be a non-negative number, not {value!r}")
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0 \
+                    or not math.isfinite(value):  # a preset may hold .nan or .inf
+                raise HypError(f"{name} must be a finite non-negative number, not {value!r}")
             setattr(self, name, float(value))
         if self.lr <= 0:
             raise HypError("lr must be positive")

@@ -17,8 +17,6 @@ leaves a half-written checkpoint, model or record.
 from __future__ import annotations
 
 import json
-import pickle
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +28,7 @@ from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.model import ARCHS, EnsembleCNN
 from hypcli.errors import HypError
 from hypcli.provenance import atomic_path, write_text
+from hypcli.runfolder import load_torch_file
 
 RUN_FORMAT = "hypcli.classifiers.run"
 MODEL_FORMAT = "hypcli.classifiers.model"
@@ -57,14 +56,7 @@ def save_torch(path: Path, obj: Any) -> None:
 
 def load_torch(path: Path, expected_format: str) -> dict[str, Any]:
     """A hypcli torch file of `expected_format`; one-line HypError for anything else."""
-    if not path.is_file():
-        raise HypError(f"{path}: no such file")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, pickle.UnpicklingError, EOFError, zipfile.BadZipFile, OSError,
-            ValueError, AttributeError, TypeError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
-        raise HypError(f"{path}: not a hypcli classifier file ({first[:120]})") from None
+    obj = load_torch_file(path, "a hypcli classifier file")
     if not isinstance(obj, dict) or obj.get("format") != expected_format:
         raise HypError(f"{path}: not a hypcli classifier file (format "
                        f"{obj.get('format') if isinstance(obj, dict) else type(obj).__name__!r}, "
@@ -231,4 +223,7 @@ def load_classifier_run(path: str | Path) -> ClassifierRun:
                        f"{len(subgoals)} subgoals x {k}")
     if list(obj.get("member_names", [])) != member_names(subgoals, k):
         raise HypError(f"{path}: {MODEL_FILE} does not belong to this run (member names differ)")
+    if not all(bool(torch.isfinite(t).all()) for t in model.state_dict().values()):
+        raise HypError(f"{path}: {MODEL_FILE} holds non-finite weights (training diverged); "
+                       f"train the run again with other settings")
     return ClassifierRun(path, record, config, model)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import csv
 import io
-import shutil
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -46,6 +46,7 @@ from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_F
 from hypcli.errors import HypError
 from hypcli.progress import progress_bar
 from hypcli.provenance import provenance, sha256, write_json, write_text
+from hypcli.runfolder import replacing
 
 
 @dataclass
@@ -330,6 +331,11 @@ class Trainer:
                     old = previous(u).softmax(-1)[..., 1].view(len(u), S, self.phase)
                 div = dbat_disagreement(ulogits.softmax(-1)[..., 1], old)
             loss = ce.sum() + cfg.diversity_weight * div.sum() + cfg.marginal_weight * reg.sum()
+            value = loss.item()
+            if not math.isfinite(value):
+                raise HypError(f"training diverged: the loss is {value} in epoch {self.epoch + 1}"
+                               f"{f' of phase {self.phase}' if dbat else ''}, step {step + 1}; "
+                               f"the run is not complete (lower --lr, --diversity-weight or --l2)")
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
@@ -337,10 +343,10 @@ class Trainer:
                 known = y >= 0
                 correct += ((logits.argmax(-1) == y) & known).sum(0).numpy()
                 seen += known.sum(0).numpy()
-            sums["loss"] += loss.item()
+            sums["loss"] += value
             sums["ce"] += ce.detach().numpy()
             sums["div"] += div.detach().numpy()
-            on_step(f"loss {loss.item():.4f} ce {ce.mean().item():.4f} div {div.mean().item():.4g}")
+            on_step(f"loss {value:.4f} ce {ce.mean().item():.4f} div {div.mean().item():.4g}")
         self.seconds += time.perf_counter() - start
         steps = self.steps_per_epoch
         row: dict[str, Any] = {"phase": self.phase, "epoch": self.epoch + 1,
@@ -363,7 +369,9 @@ class Trainer:
 
 # -- the run folder ---------------------------------------------------------------------------
 
-def _prepare_folder(out: Path, config: ClassifierConfig, force: bool) -> None:
+def _check_replaceable(out: Path, force: bool) -> None:
+    """A new run may go to `out`: it is absent or empty, or with `force` holds a classifier run
+    (replaced once the new run is complete; see `replacing`)."""
     if out.exists() and not out.is_dir():
         raise HypError(f"{out} is a file; --out names a folder for the run")
     if out.exists() and any(out.iterdir()):
@@ -375,8 +383,6 @@ def _prepare_folder(out: Path, config: ClassifierConfig, force: bool) -> None:
         except HypError:
             raise HypError(f"{out} is not a classifier run; --force only replaces classifier "
                            f"runs, choose another --out") from None
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
 
 
 def _run_record(config: ClassifierConfig, data: TrainingData, status: str,
@@ -440,7 +446,9 @@ def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *
 
     `config.subgoals` is set from `data`. With `resume`, `out` must hold a run started with
     the same config and data; it continues from its last epoch checkpoint, and the result is
-    identical to an uninterrupted run's.
+    identical to an uninterrupted run's. With `force`, an existing run in `out` is replaced only
+    once the new one is complete. A non-finite loss stops training with a HypError and leaves
+    the run marked "training".
     """
     out = Path(out)
     config.subgoals = tuple(data.subgoals)
@@ -452,12 +460,23 @@ def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *
             check_resume_data(out, data)
         if record.get("status") == "complete" and not (out / CHECKPOINT_FILE).is_file():
             raise HypError(f"{out}: the run is complete and has no checkpoint to continue from")
+        _fit(config, data, out, resume=True, show_progress=show_progress, callback=callback)
     else:
-        _prepare_folder(out, config, force)
-        write_yaml(out / CONFIG_FILE, config.to_dict())
-        write_json(out / DATA_FILE, {"datasets": data.records})
-        write_json(out / PROVENANCE_FILE, provenance())
-        write_json(out / RUN_FILE, _run_record(config, data, "training"))
+        _check_replaceable(out, force)
+        with replacing(out, force) as folder:
+            folder.mkdir(parents=True, exist_ok=True)
+            write_yaml(folder / CONFIG_FILE, config.to_dict())
+            write_json(folder / DATA_FILE, {"datasets": data.records})
+            write_json(folder / PROVENANCE_FILE, provenance())
+            write_json(folder / RUN_FILE, _run_record(config, data, "training"))
+            _fit(config, data, folder, resume=False, show_progress=show_progress,
+                 callback=callback)
+    return load_classifier_run(out)
+
+
+def _fit(config: ClassifierConfig, data: TrainingData, out: Path, *, resume: bool,
+         show_progress: bool, callback: EpochCallback | None) -> None:
+    """Train in run folder `out` (from its checkpoint when resuming) and mark it complete."""
     if config.threads:
         torch.set_num_threads(config.threads)
     trainer = Trainer(config, data)
@@ -493,4 +512,3 @@ def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *
             writer.close()
     save_torch(out / MODEL_FILE, _model_record(trainer.model, trainer.names))
     write_json(out / RUN_FILE, _run_record(config, data, "complete", trainer))
-    return load_classifier_run(out)

@@ -130,6 +130,8 @@ def write_dataset(path: Path, *, domain: str, role: str, env_id: str, seeds: lis
                   state: dict[str, np.ndarray], force: bool = False) -> Path:
     """Validate and write a dataset atomically: the file appears under `path` only when complete."""
     path = Path(path)
+    if path.is_dir():
+        raise DatasetError(f"{path} is a directory; name a file to write the dataset to")
     if path.exists() and not force:
         raise DatasetError(f"{path} exists; pass --force to overwrite it")
     if domain not in DOMAINS:
@@ -172,6 +174,17 @@ def _attr(f: h5py.File, name: str, where: str) -> Any:
     return value.decode() if isinstance(value, bytes) else value
 
 
+def _member(f: h5py.File, name: str, kind: type, where: str) -> Any:
+    """f[name], which must be an HDF5 array (h5py.Dataset) or group (h5py.Group) as `kind` says."""
+    want = "an array" if kind is h5py.Dataset else "a group"
+    if name not in f:
+        raise DatasetError(f"{where}: missing '{name}'")
+    member = f[name]
+    if not isinstance(member, kind):
+        raise DatasetError(f"{where}: '{name}' is not {want}, as the schema requires")
+    return member
+
+
 def open_dataset(path: str | Path, *, load_observations: bool = True) -> SubgoalDataset:
     """Open and validate a dataset; every later stage reads datasets through this function.
 
@@ -180,6 +193,8 @@ def open_dataset(path: str | Path, *, load_observations: bool = True) -> Subgoal
     """
     path = Path(path)
     where = str(path)
+    if path.is_dir():
+        raise DatasetError(f"{where} is a directory, not a dataset file")
     if not path.is_file():
         raise DatasetError(f"{where}: no such file")
     if not h5py.is_hdf5(path):
@@ -196,17 +211,19 @@ def open_dataset(path: str | Path, *, load_observations: bool = True) -> Subgoal
             role = str(_attr(f, "role", where))
             if role not in ROLES:
                 raise DatasetError(f"{where}: unknown role '{role}'")
-            for group in ("observations", "labels", "state"):
-                if group not in f:
-                    raise DatasetError(f"{where}: missing '{group}'")
+            for name, kind in (("observations", h5py.Dataset), ("labels", h5py.Group),
+                               ("state", h5py.Group)):
+                _member(f, name, kind, where)
             obs_ds = f["observations"]
             if load_observations:
                 observations = obs_ds[()]
             else:  # an empty stand-in with the right shape tail, for metadata-only reads
                 observations = np.empty((obs_ds.shape[0], *obs_ds.shape[1:]), dtype=obs_ds.dtype) \
                     if obs_ds.ndim == 4 else obs_ds[()]
-            labels = {name: f["labels"][name][()] for name in f["labels"]}
-            state = {name: f["state"][name][()] for name in f["state"]}
+            labels = {name: _member(f, f"labels/{name}", h5py.Dataset, where)[()]
+                      for name in f["labels"]}
+            state = {name: _member(f, f"state/{name}", h5py.Dataset, where)[()]
+                     for name in f["state"]}
             attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
     except DatasetError:
         raise

@@ -19,22 +19,34 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hypcli.envs.doormultikey import make_layout  # noqa: E402
+from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import atomic_path, provenance  # noqa: E402
+from hypcli.runfolder import loading, read_json  # noqa: E402
 
 METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
 
 
 def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     """Every `hyp run-agent` output under `root`: its run.json plus records and folder."""
+    if not Path(root).is_dir():
+        raise HypError(f"{root}: no such folder")
     runs = []
     for meta in sorted(Path(root).rglob("run.json")):
-        data = json.loads(meta.read_text())
-        if data.get("stage") != "run-agent" or not (meta.parent / "records.json").is_file():
+        data = read_json(meta, "run record")
+        if not isinstance(data, dict) or data.get("stage") != "run-agent" \
+                or not (meta.parent / "records.json").is_file():
             continue
-        data["records"] = json.loads((meta.parent / "records.json").read_text())
+        data["records"] = read_json(meta.parent / "records.json", "records file")
         data["folder"] = meta.parent
+        with loading(meta.parent, "a complete `hyp run-agent` output"):  # the fields used below
+            rec, summary = data["records"], data["summary"]
+            float(summary["steps"]) + float(summary["final_mean_reward"])
+            int(data["task_seed"]) + int(data["seed"]) + int(data["config"]["grid_size"])
+            [(float(e[0]), float(e[1])) for e in rec["episodes"]]
+            if len(rec["skills"]) != len(rec["choices"]) or data["method"] not in METHOD_ORDER:
+                raise ValueError("skills, choices or method do not fit")
         runs.append(data)
     if not runs:
         raise HypError(f"no `hyp run-agent` outputs under {root}")
@@ -94,21 +106,43 @@ def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Pa
     return path, table
 
 
-def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey",
-            method: str | None = None) -> Path:
-    """Termination positions of the most and least chosen hypothesis of `subgoal` in one run."""
+def check_names(subgoal: str, method: str | None) -> None:
+    """Figure 6's subgoal and method must be known names."""
+    if subgoal not in MINIGRID_SUBGOALS:
+        raise HypError(f"unknown subgoal '{subgoal}' (known: {', '.join(MINIGRID_SUBGOALS)})")
+    if method is not None and method not in METHOD_ORDER:
+        raise HypError(f"unknown method '{method}' (known: {', '.join(METHOD_ORDER)})")
+
+
+def figure6_run(runs: list[dict[str, Any]], subgoal: str = "CollectRedKey",
+                method: str | None = None
+                ) -> tuple[dict[str, Any], list[int], dict[str, np.ndarray]]:
+    """The run Figure 6 draws, the indices of its hypotheses of `subgoal` and its
+    terminations; HypError when the names are unknown, no run has such hypotheses or the
+    terminations file is damaged."""
+    check_names(subgoal, method)
     candidates = [r for r in runs if (method is None and r["method"] in ("divdis", "standard"))
                   or r["method"] == method]
     if not candidates:
         raise HypError(f"no run of method {method or 'divdis/standard'} to draw Figure 6 from")
     run = sorted(candidates, key=lambda r: (METHOD_ORDER.index(r["method"]), r["task_seed"], r["seed"]))[0]
-    skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
-    idx = [i for i, name in enumerate(skills) if name.startswith(subgoal + "/")]
+    idx = [i for i, name in enumerate(run["records"]["skills"]) if name.startswith(subgoal + "/")]
     if not idx:
         raise HypError(f"the {run['method']} run has no hypotheses for subgoal '{subgoal}'")
+    path = Path(run["folder"]) / "terminations.npz"
+    with loading(path, "a terminations file"):
+        with np.load(path) as npz:
+            term = {k: npz[k] for k in ("skill", "x", "y", "truth")}
+    return run, idx, term
+
+
+def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey",
+            method: str | None = None) -> Path:
+    """Termination positions of the most and least chosen hypothesis of `subgoal` in one run."""
+    run, idx, term = figure6_run(runs, subgoal, method)
+    skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
     order = sorted(idx, key=lambda i: (-choices[i], i))
     picks = [("most", order[0]), ("least", order[-1])]
-    term = np.load(Path(run["folder"]) / "terminations.npz")
     layout = make_layout(int(run["task_seed"]), int(run["config"]["grid_size"]))
     renderer = LayoutRenderer(layout)
     image = renderer.render(layout.start_state()[None])[0].transpose(1, 2, 0)
@@ -142,10 +176,14 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
 def make_figures(root: Path, out: Path, subgoal: str = "CollectRedKey",
                  method: str | None = None) -> tuple[list[Path], list[dict[str, Any]]]:
     """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists."""
+    check_names(subgoal, method)
     runs = find_agent_runs(root)
+    with_figure6 = method is not None or any(r["method"] in ("divdis", "standard") for r in runs)
+    if with_figure6:  # refuse before anything is written
+        figure6_run(runs, subgoal, method)
     Path(out).mkdir(parents=True, exist_ok=True)
     path5, table = figure5(runs, out)
     paths = [path5]
-    if method is not None or any(r["method"] in ("divdis", "standard") for r in runs):
+    if with_figure6:
         paths.append(figure6(runs, out, subgoal=subgoal, method=method))
     return paths, table

@@ -33,7 +33,11 @@ def test_figures_from_runs(tmp_path: Path) -> None:
     saved = json.loads((tmp_path / "fig" / "figure5.json").read_text())
     assert saved["methods"] == table
     runs = find_agent_runs(tmp_path / "runs")
-    with pytest.raises(HypError, match="no hypotheses for subgoal 'Fly'"):
+    with pytest.raises(HypError, match="unknown subgoal 'Fly'"):
         figure6(runs, tmp_path / "fig", subgoal="Fly", method="perfect")
+    for bad in ({"subgoal": "Fly"}, {"method": "foo"}, {"method": "divdis"}):
+        with pytest.raises(HypError):
+            make_figures(tmp_path / "runs", tmp_path / "refused", **bad)
+        assert not (tmp_path / "refused").exists(), "refused before anything is written"
     with pytest.raises(HypError, match="no run of method divdis"):
         figure6(runs, tmp_path / "fig", method="divdis")

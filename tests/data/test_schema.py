@@ -104,3 +104,20 @@ def test_not_a_hypcli_file(tmp_path: Path) -> None:
         f["x"] = np.zeros(3)
     with pytest.raises(DatasetError, match="not a hypcli dataset"):
         open_dataset(path)
+
+
+@pytest.mark.parametrize("member", ["observations", "labels/GoToGoal", "state/door"])
+def test_array_stored_as_a_group(tmp_path: Path, member: str) -> None:
+    path = write_tiny(tmp_path / "d.h5")
+    with h5py.File(path, "a") as f:
+        del f[member]
+        f.create_group(member)
+    with pytest.raises(DatasetError, match=f"'{member}' is not an array"):
+        open_dataset(path)
+
+
+def test_directory_is_named_as_a_directory(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError, match="is a directory, not a dataset file"):
+        open_dataset(tmp_path)
+    with pytest.raises(DatasetError, match="is a directory"):
+        write_tiny(tmp_path, force=True)
