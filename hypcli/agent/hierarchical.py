@@ -12,6 +12,7 @@ member of a classifier run: 5, or 3 x 5 = 15), `flat-ppo` (PPO over primitive ac
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import warnings
@@ -32,6 +33,7 @@ from hypcli.options.pfrl_util import RenderStates, import_pfrl
 from hypcli.options.train import N_ACTIONS, _jsonable, load_options, load_terminations, make_options
 from hypcli.progress import progress_bar
 from hypcli.provenance import atomic_path, provenance
+from hypcli.runfolder import loading, read_json, replacing
 
 METHODS = ("perfect", "cnn", "standard", "divdis", "flat-dqn", "flat-ppo")
 ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
@@ -253,17 +255,29 @@ def summarize(records: Records, steps: int) -> dict[str, Any]:
 
 
 def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
-    """Train one agent on task `task_seed` for `steps` env steps; write records and a checkpoint."""
+    """Train one agent on task `task_seed` for `steps` env steps; write records and a checkpoint.
+
+    With `force`, an existing run in `out` is replaced only once the new one is complete.
+    """
     out = Path(config.out)
     if config.resume:
         if not (out / "checkpoint" / "state.json").is_file():
             raise HypError(f"cannot resume: {out} has no checkpoint")
-        saved = json.loads((out / "run.json").read_text())
-        if saved["config"]["method"] != config.method or saved["config"]["task_seed"] != config.task_seed:
-            raise HypError(f"cannot resume: {out} is a {saved['config']['method']} run on task "
-                           f"{saved['config']['task_seed']}")
+        saved = read_json(out / "run.json", "run record")
+        with loading(out, "a `hyp run-agent` output"):
+            done = int(read_json(out / "checkpoint" / "state.json", "checkpoint")["step"])
+            saved_method, saved_task = saved["config"]["method"], saved["config"]["task_seed"]
+        if saved_method != config.method or saved_task != config.task_seed:
+            raise HypError(f"cannot resume: {out} is a {saved_method} run on task {saved_task}")
+        if config.steps <= done:
+            raise HypError(f"cannot resume: the run in {out} has taken {done} steps already; "
+                           f"pass --steps above {done} to continue it")
     elif out.exists() and not config.force:
         raise HypError(f"{out} exists; pass --force to overwrite it or --resume to continue it")
+    elif out.is_dir() and any(out.iterdir()) and not (out / "run.json").is_file() \
+            and not (out / "checkpoint").is_dir():
+        raise HypError(f"{out} is not a `hyp run-agent` output; --force only replaces those, "
+                       f"choose another --out")
     if config.steps < 1 or config.timeout < 1:
         raise HypError("steps and timeout must be positive")
     pfrl = import_pfrl()
@@ -271,26 +285,28 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
     env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size,
                           max_steps=config.max_episode_steps)
     env.reset(seed=config.task_seed)
-    agent = HierarchicalAgent(config, env)
+    with loading(config.options_dir, "a `hyp train-options` output") \
+            if config.options_dir is not None else contextlib.nullcontext():
+        agent = HierarchicalAgent(config, env)
     if config.resume:
-        agent.load(out / "checkpoint")
-        agent.records = Records.from_files(out)
+        with loading(out, "a `hyp run-agent` checkpoint"):
+            agent.load(out / "checkpoint")
+            agent.records = Records.from_files(out)
         if agent.records.skill_names != [s.name for s in agent.skills]:
             raise HypError(f"cannot resume: the skills in {out} do not match")
-    elif out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    agent.train(config.steps, show_progress=show_progress)
-    agent.records.save(out)
-    if config.checkpoint:
-        staging = out / "checkpoint.tmp"
-        shutil.rmtree(staging, ignore_errors=True)
-        agent.save(staging)
-        shutil.rmtree(out / "checkpoint", ignore_errors=True)
-        staging.rename(out / "checkpoint")
-    record = {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
-              "seed": config.seed, "config": _jsonable(asdict(config)),
-              "summary": summarize(agent.records, agent.step), "provenance": provenance()}
-    with atomic_path(out / "run.json") as tmp:
-        tmp.write_text(json.dumps(record, indent=1))
+    with replacing(out, config.force and not config.resume) as folder:
+        folder.mkdir(parents=True, exist_ok=True)
+        agent.train(config.steps, show_progress=show_progress)
+        agent.records.save(folder)
+        if config.checkpoint:
+            staging = folder / "checkpoint.tmp"
+            shutil.rmtree(staging, ignore_errors=True)
+            agent.save(staging)
+            shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+            staging.rename(folder / "checkpoint")
+        record = {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
+                  "seed": config.seed, "config": _jsonable(asdict(config)),
+                  "summary": summarize(agent.records, agent.step), "provenance": provenance()}
+        with atomic_path(folder / "run.json") as tmp:
+            tmp.write_text(json.dumps(record, indent=1))
     return out
