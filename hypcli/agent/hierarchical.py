@@ -264,6 +264,7 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
         if not (out / "checkpoint" / "state.json").is_file():
             raise HypError(f"cannot resume: {out} has no checkpoint")
         saved = read_json(out / "run.json", "run record")
+        read_json(out / "records.json", "records file")
         with loading(out, "a `hyp run-agent` output"):
             done = int(read_json(out / "checkpoint" / "state.json", "checkpoint")["step"])
             saved_method, saved_task = saved["config"]["method"], saved["config"]["task_seed"]
