@@ -155,7 +155,7 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("argv, code, words", CASES, ids=[" ".join(c[0])[:70] for c in CASES])
+@pytest.mark.parametrize("argv, code, words", CASES, ids=[" ".join(c[0]) for c in CASES])
 def test_probe(argv: list[str], code: int, words: str, probe: dict[str, Path], tmp_path: Path,
                monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     monkeypatch.chdir(tmp_path)
