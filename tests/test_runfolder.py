@@ -11,7 +11,7 @@ import pytest
 
 from hypcli.errors import HypError
 from hypcli.provenance import atomic_path, write_text
-from hypcli.runfolder import check_output, claim_output, load_torch_file, locked, read_json, replacing
+from hypcli.runfolder import check_output, claim_output, load_torch_file, read_json, replacing
 
 HOLD = ("import sys, time; from hypcli.runfolder import locked\n"
         "with locked(sys.argv[1]):\n    print('held', flush=True); time.sleep(60)\n")
