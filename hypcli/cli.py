@@ -454,6 +454,81 @@ def montezuma_policy_cmd(
               soft_wrap=True)
 
 
+@app.command("sweep")
+def sweep_cmd(
+    spec: Annotated[str, typer.Argument(help="A packaged spec name (e.g. doormultikey-demo) or a "
+                                             "YAML file.")],
+    runs: Annotated[Optional[Path], typer.Option(help="Runs folder, instead of the spec's.")] = None,
+    set_vars: Annotated[Optional[list[str]], typer.Option(
+        "--set", help="Set a spec variable, e.g. --set steps=50000 (repeat for several).")] = None,
+    address: Annotated[Optional[str], typer.Option(
+        help="Join a running Ray cluster (e.g. HEAD:6379, or 'auto'); default: start a local Ray.")]
+        = None,
+    num_cpus: Annotated[Optional[int], typer.Option(
+        min=1, help="CPUs of the local Ray, i.e. cells at a time (default: all).")] = None,
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="List the cells and their estimated CPU-hours; run nothing.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No live view.")] = False,
+) -> None:
+    """Run an experiment spec: every cell a Ray task, finished cells skipped, failures reported."""
+    import os
+
+    import yaml
+    from rich.table import Table
+
+    from hypcli.experiments.sweep import format_seconds, is_done, load_spec, plan, rate_assumptions, run_sweep
+
+    overrides = {}
+    for item in set_vars or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise HypError(f"--set {item}: use NAME=VALUE, e.g. --set steps=50000")
+        overrides[name.strip()] = yaml.safe_load(value)
+    parsed = load_spec(spec, runs=runs, overrides=overrides)
+    if dry_run:
+        cells = plan(parsed)
+        table = Table(title=f"{parsed.name}: {len(cells)} cells in {parsed.runs}")
+        for col in ("cell", "stage type", "state", "est. CPU-h"):
+            table.add_column(col, justify="right" if col == "est. CPU-h" else "left")
+        for cell in cells:
+            state = "done" if is_done(cell, parsed.runs) else "to run"
+            table.add_row(cell.id, cell.stage.type, state, f"{cell.estimate / 3600:.3f}")
+        out.print(table)
+        todo = [c for c in cells if not is_done(c, parsed.runs)]
+        total = sum(c.estimate for c in todo)
+        cpus = num_cpus or os.cpu_count() or 1
+        out.print(f"to run: {len(todo)} of {len(cells)} cells, estimated {total / 3600:.2f} "
+                  f"CPU-hours (at least {format_seconds(total / cpus)} on {cpus} CPUs)")
+        out.print("assumptions (measured on a 2-core x86_64 machine, 1 torch thread per cell): "
+                  + "; ".join(rate_assumptions()) + "; cells of plots and reports: 10-20 s",
+                  soft_wrap=True)
+        return
+    outcome = run_sweep(parsed, address=address, num_cpus=num_cpus, show_progress=not quiet)
+    counts = {s: sum(v == s for v in outcome.status.values()) for s in
+              ("done", "skipped", "failed", "blocked")}
+    out.print(f"{parsed.name}: {counts['done']} cells run, {counts['skipped']} done before, "
+              f"{counts['failed']} failed, {counts['blocked']} blocked; wall "
+              f"{format_seconds(outcome.wall_seconds)}, Ray start-up {outcome.ray_start_seconds:.1f} s")
+    for cell in outcome.failed:
+        err.print(f"[bold red]{outcome.status[cell.index]}:[/] {cell.id}: "
+                  f"{outcome.errors.get(cell.index, '')}", highlight=False, soft_wrap=True)
+    if outcome.failed:
+        raise typer.Exit(1)
+
+
+@app.command("report")
+def report_cmd(
+    runs: Annotated[Path, typer.Argument(help="A runs folder (searched recursively).")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for report.md and its figures.")] =
+        Path("report"),
+) -> None:
+    """Write report.md: each claim of the paper, our measurement, and whether it holds."""
+    from hypcli.experiments.report import write_report
+
+    path = write_report(runs, out_dir)
+    out.print(f"wrote {path}")
+
+
 def main() -> None:
     """Entry point: problems become one line on stderr and a non-zero exit, never a traceback."""
     try:

@@ -1,0 +1,444 @@
+"""The stage types a sweep can run: each builds an existing stage's config and calls its function.
+
+A stage type turns a cell's resolved parameters into the stage's config (a plain JSON record,
+compared on resume), runs the stage function into the cell's folder, and estimates the cell's
+CPU-seconds for `hyp sweep --dry-run` from the measured rates in `RATES`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hypcli.errors import HypError
+
+Inputs = dict[str, tuple[str, dict[str, Any]]]
+
+RATES = {
+    "minigrid_collect_states_per_s": 16_547,
+    "classifier_member_samples_per_s_nature": 1_350,
+    "classifier_member_samples_per_s_small": 3_300,
+    "classifier_unlabeled_factor": 1.45,
+    "agent_env_steps_per_s": 265,
+    "montezuma_collect_states_per_s": 1_455,
+    "montezuma_option_steps_per_s": 228,
+}
+"""Measured rates behind the dry-run estimates, on a 2-core x86_64 machine at 1 torch thread.
+
+Collection: `hyp collect` end to end (README benchmarks). Classifiers: one epoch of all 5
+DoorMultiKey subgoals on the 964 states of task 0 (member-samples: samples x members x
+subgoals per second of the training loop); divdis and dbat take 1.45x as long for their
+unlabeled batches. Agent: whole `hyp run-agent` runs of `make demo`. Montezuma: collection and
+the option DQN on frame replay (README benchmarks)."""
+
+
+@dataclass(frozen=True)
+class StageType:
+    """How a sweep runs one kind of stage.
+
+    `build(params, folder)` -> the JSON config record; `run(config, folder)` -> the output path;
+    `estimate(config, inputs)` -> CPU-seconds, where `inputs` maps the output path of each
+    upstream cell to its (stage type, config), for inputs that do not exist yet. `resumable`: a cell killed midway continues in its
+    folder (the stage resumes itself) instead of starting over. `aggregate`: the stage reads
+    whatever its inputs produced, so it runs after them even when some failed, and every time.
+    """
+
+    name: str
+    help: str
+    build: Callable[[dict[str, Any], Path], dict[str, Any]]
+    run: Callable[[dict[str, Any], Path], Path]
+    estimate: Callable[[dict[str, Any], Inputs], float]
+    resumable: bool = False
+    aggregate: bool = False
+
+
+# -- building dataclass configs from spec parameters ----------------------------------------------
+
+def _accepts(hint: Any, cls: type) -> bool:
+    if hint is cls:
+        return True
+    return typing.get_origin(hint) in (typing.Union, types.UnionType) and cls in typing.get_args(hint)
+
+
+def _tuple_hint(hint: Any) -> bool:
+    return typing.get_origin(hint) is tuple or any(typing.get_origin(a) is tuple
+                                                   for a in typing.get_args(hint))
+
+
+def make_config(cls: type, params: dict[str, Any], where: str, **fixed: Any) -> Any:
+    """`cls(**params, **fixed)` with paths, tuples and nested dataclasses converted.
+
+    An unknown key, a key the sweep sets itself (`fixed`) or a value of the wrong kind is a
+    one-line HypError naming `where`.
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    values: dict[str, Any] = {}
+    for key, value in params.items():
+        if key in fixed:
+            raise HypError(f"{where}: '{key}' is set by the sweep, drop it from the spec")
+        if key not in names:
+            raise HypError(f"{where}: unknown parameter '{key}' (known: {', '.join(sorted(names - set(fixed)))})")
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+            if not isinstance(value, dict):
+                raise HypError(f"{where}: '{key}' takes a mapping of {hint.__name__} settings")
+            value = make_config(hint, value, f"{where}.{key}")
+        elif value is None:
+            pass
+        elif _accepts(hint, Path):
+            value = Path(value)
+        elif _tuple_hint(hint):
+            value = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+        elif _accepts(hint, bool) or hint is bool:
+            if not isinstance(value, bool):
+                raise HypError(f"{where}: '{key}' must be true or false, not {value!r}")
+        elif _accepts(hint, int) and not _accepts(hint, float):
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise HypError(f"{where}: '{key}' must be an integer, not {value!r}")
+        elif _accepts(hint, float):
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise HypError(f"{where}: '{key}' must be a number, not {value!r}")
+            value = float(value)
+        values[key] = value
+    return cls(**values, **fixed)
+
+
+def jsonable(value: Any) -> Any:
+    """A config as plain JSON values: dataclasses as dicts, paths as strings, tuples as lists."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _rebuild(cls: type, record: dict[str, Any]) -> Any:
+    """The dataclass a JSON config record came from (the inverse of `jsonable`)."""
+    return make_config(cls, {k: v for k, v in record.items()}, cls.__name__)
+
+
+# -- DoorMultiKey -----------------------------------------------------------------------------------
+
+def _minigrid_states(seeds: list[int], size: int, random_placements: int) -> int:
+    from hypcli.data.collect_minigrid import systematic_states
+    from hypcli.envs.doormultikey import make_layout
+
+    return sum(len(systematic_states(make_layout(s, size))) + random_placements for s in seeds)
+
+
+def _build_collect_minigrid(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.data.collect_minigrid import MiniGridCollectConfig
+
+    config = make_config(MiniGridCollectConfig, params, "collect-minigrid",
+                         out=folder / "data.h5", force=True)
+    config.seeds = list(config.seeds)
+    return jsonable(config)
+
+
+def _run_collect_minigrid(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.data.collect_minigrid import MiniGridCollectConfig, collect_minigrid
+
+    return Path(collect_minigrid(_rebuild(MiniGridCollectConfig, config), show_progress=False))
+
+
+def _estimate_collect_minigrid(config: dict[str, Any], inputs: Inputs) -> float:
+    states = _minigrid_states(config["seeds"], config["size"], config["random_placements"])
+    return states / RATES["minigrid_collect_states_per_s"]
+
+
+CLASSIFIER_INPUTS = ("labeled", "unlabeled", "subgoal")
+
+
+def _build_train_classifiers(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.classifiers.config import PRESET_KEYS, load_preset, resolve_config
+    from hypcli.classifiers.train import parse_subgoals
+
+    params = dict(params)
+    labeled = params.pop("labeled", None)
+    unlabeled = params.pop("unlabeled", None) or []
+    subgoal = params.pop("subgoal", "all")
+    preset = params.pop("preset", None)
+    domain = params.pop("domain", None)
+    if not labeled:
+        raise HypError("train-classifiers: 'labeled' (a dataset or a list of them) is required")
+    if preset is None and domain is None:
+        raise HypError("train-classifiers: give a 'preset' (e.g. minigrid-demo) or a 'domain'")
+    domain = domain or load_preset(preset).get("domain")
+    allowed = {"method", "seed", "threads", *PRESET_KEYS} - {"domain"}
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise HypError(f"train-classifiers: unknown parameter '{unknown[0]}' (known: "
+                       f"{', '.join(sorted(allowed | {'labeled', 'unlabeled', 'subgoal', 'preset', 'domain'}))})")
+    params.setdefault("threads", 1)
+    config = resolve_config(domain, preset, **params)
+    config.subgoals = parse_subgoals(subgoal, domain)
+    as_list = (lambda v: [str(p) for p in (v if isinstance(v, list) else [v])])
+    return {"classifier": config.to_dict(), "labeled": as_list(labeled),
+            "unlabeled": as_list(unlabeled) if config.uses_unlabeled else []}
+
+
+def _run_train_classifiers(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.classifiers.config import ClassifierConfig
+    from hypcli.classifiers.run import CHECKPOINT_FILE, read_run_record
+    from hypcli.classifiers.train import load_training_data, train_classifiers
+
+    cfg = ClassifierConfig.from_dict(config["classifier"]).validate()
+    _, data = load_training_data([Path(p) for p in config["labeled"]],
+                                 [Path(p) for p in config["unlabeled"]], ",".join(cfg.subgoals),
+                                 cfg.method)
+    resume = False
+    if (folder / CHECKPOINT_FILE).is_file():
+        try:
+            resume = read_run_record(folder).get("status") == "training"
+        except HypError:
+            resume = False
+    run = train_classifiers(cfg, data, folder, resume=resume, force=not resume, show_progress=False)
+    return Path(run.path)
+
+
+def _dataset_states(path: str, inputs: Inputs) -> int:
+    """States in a dataset: read from the file, or counted from the cell that will write it."""
+    from hypcli.data.schema import open_dataset
+
+    if path in inputs and inputs[path][0] == "collect-minigrid":
+        c = inputs[path][1]
+        return _minigrid_states(c["seeds"], c["size"], c["random_placements"])
+    if Path(path).is_file():
+        return len(open_dataset(Path(path), load_observations=False))
+    raise HypError(f"train-classifiers: {path} does not exist and no stage of the sweep writes it")
+
+
+def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float:
+    cls = config["classifier"]
+    states = sum(_dataset_states(p, inputs) for p in config["labeled"])
+    members = (1 if cls["method"] == "cnn" else cls["members"]) * len(cls["subgoals"])
+    factor = RATES["classifier_unlabeled_factor"] if cls["method"] in ("divdis", "dbat") else 1.0
+    rate = RATES[f"classifier_member_samples_per_s_{'nature' if cls['arch'] == 'nature' else 'small'}"]
+    return cls["epochs"] * states * members * factor / rate
+
+
+def _build_train_options(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.options import TrainOptionsConfig
+
+    return jsonable(make_config(TrainOptionsConfig, params, "train-options", out=folder, force=True))
+
+
+def _run_train_options(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.options import TrainOptionsConfig, run_train_options
+
+    return Path(run_train_options(_rebuild(TrainOptionsConfig, config), show_progress=False))
+
+
+def _option_count(classifiers: str | None, inputs: Inputs) -> int:
+    """Options a run gets: 5 ground-truth ones, or one per member of its classifier run."""
+    import yaml
+
+    if classifiers is None:
+        return 5
+    if classifiers in inputs:
+        record = inputs[classifiers][1]["classifier"]
+    else:
+        try:
+            record = yaml.safe_load((Path(classifiers) / "config.yaml").read_text())
+        except (OSError, yaml.YAMLError):
+            raise HypError(f"{classifiers}: not a classifier run, and no stage of the sweep "
+                           f"writes it") from None
+    return (1 if record["method"] == "cnn" else int(record["members"])) * len(record["subgoals"])
+
+
+def _estimate_train_options(config: dict[str, Any], inputs: Inputs) -> float:
+    n = _option_count(config["classifiers"], inputs)
+    return (config["steps"] * n + config["eval_episodes"] * n * config["timeout"]) \
+        / RATES["agent_env_steps_per_s"]
+
+
+def _build_run_agent(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.agent import AgentConfig
+
+    if "options" in params:
+        params = dict(params)
+        params["options_dir"] = params.pop("options")
+    config = make_config(AgentConfig, params, "run-agent", out=folder, force=True)
+    if config.options_dir is not None and (Path(config.options_dir) / "options").is_dir():
+        config.options_dir = Path(config.options_dir) / "options"
+    return jsonable(config)
+
+
+def _run_run_agent(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.agent import AgentConfig, run_agent
+
+    return Path(run_agent(_rebuild(AgentConfig, config), show_progress=False))
+
+
+def _estimate_run_agent(config: dict[str, Any], inputs: Inputs) -> float:
+    return config["steps"] / RATES["agent_env_steps_per_s"]
+
+
+def _build_eval_classifiers(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    allowed = {"run", "data", "best_by", "threshold"}
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise HypError(f"eval-classifiers: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
+    if "run" not in params or not params.get("data"):
+        raise HypError("eval-classifiers: 'run' (a classifier run) and 'data' (datasets) are required")
+    data = params["data"] if isinstance(params["data"], list) else [params["data"]]
+    return {"run": str(params["run"]), "data": [str(d) for d in data],
+            "best_by": params.get("best_by", "accuracy"), "threshold": float(params.get("threshold", 0.5))}
+
+
+def _run_eval_classifiers(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.classifiers import load_classifier_run
+    from hypcli.classifiers.evaluate import evaluate_run, save_json
+
+    record = evaluate_run(load_classifier_run(Path(config["run"])), [Path(d) for d in config["data"]],
+                          best_by=config["best_by"], threshold=config["threshold"])
+    return save_json(record, folder / "eval.json")
+
+
+def _build_plot_minigrid(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    allowed = {"runs", "subgoal", "method"}
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise HypError(f"plot-minigrid: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
+    if "runs" not in params:
+        raise HypError("plot-minigrid: 'runs' (the agent stage, e.g. {ref: agent, as: folder}) is required")
+    return {"runs": str(params["runs"]), "subgoal": params.get("subgoal", "CollectRedKey"),
+            "method": params.get("method")}
+
+
+def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.plots import make_figures
+
+    make_figures(Path(config["runs"]), folder, subgoal=config["subgoal"], method=config["method"])
+    return folder
+
+
+# -- Montezuma ----------------------------------------------------------------------------------------
+
+def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, check_config
+
+    config = make_config(MontezumaClassifierConfig, params, "montezuma-classifier", out=folder,
+                         force=False, show_progress=False)
+    return jsonable(check_config(config))
+
+
+def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.montezuma_classifier import (MontezumaClassifierConfig,
+                                                         run_montezuma_classifier)
+
+    return Path(run_montezuma_classifier(_rebuild(MontezumaClassifierConfig, config)))
+
+
+def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> float:
+    from hypcli.classifiers import resolve_config
+    from hypcli.data.collect_montezuma import max_states
+    from hypcli.envs.ladders import LADDER_ROOMS
+    from hypcli.experiments.montezuma_classifier import (MontezumaClassifierConfig, _collect_config,
+                                                         _datasets)
+
+    cfg = _rebuild(MontezumaClassifierConfig, config)
+    scale = cfg.resolved_scale()
+    preset = resolve_config("montezuma", arch=scale.arch, members=cfg.members)
+    rate = RATES[f"classifier_member_samples_per_s_{'nature' if scale.arch == 'nature' else 'small'}"]
+    datasets = _datasets(cfg)
+    seconds = sum(max_states(rooms, _collect_config(Path("x"), rooms, unl, density, seed))
+                  for rooms, unl, density, seed in datasets.values()) \
+        / RATES["montezuma_collect_states_per_s"]
+    train = datasets["train"]
+    eval_states = max_states(list(LADDER_ROOMS), _collect_config(Path("x"), *datasets["eval"]))
+    per_room = max_states(train[0], _collect_config(Path("x"), *train)) / len(train[0])
+    for n in range(1, len(cfg.rooms) + 1):
+        states = per_room * n
+        steps_per_epoch = math.ceil(states / preset.batch_size)
+        epochs = scale.cell_epochs(int(states), preset.batch_size)
+        for method in cfg.methods:
+            k = 1 if method == "cnn" else preset.members
+            passes = 2 if method == "divdis" else 1
+            seconds += len(cfg.seeds) * (epochs * steps_per_epoch * preset.batch_size * k * passes
+                                         + eval_states * k) / rate
+    return seconds
+
+
+def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
+
+    config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
+                         force=False, show_progress=False)
+    config.resolved_scale()
+    return jsonable(config)
+
+
+def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_montezuma_policy
+
+    return Path(run_montezuma_policy(_rebuild(MontezumaPolicyConfig, config)))
+
+
+def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
+    from hypcli.envs.ladders import LADDERS, ROOM_ORDER
+    from hypcli.experiments.montezuma_policy import METHODS, MontezumaPolicyConfig
+
+    cfg = _rebuild(MontezumaPolicyConfig, config)
+    scale = cfg.resolved_scale()
+    seeds = len(cfg.seeds or scale.seeds or (0, 1, 2))
+    counts = len(scale.room_counts or ROOM_ORDER)
+    ladders = len(scale.ladders if scale.ladders is not None else LADDERS)
+    options = len(cfg.methods or METHODS) * seeds * counts * ladders
+    steps = scale.steps + scale.executions * scale.max_episode_steps
+    return options * steps / RATES["montezuma_option_steps_per_s"]
+
+
+# -- the report -------------------------------------------------------------------------------------
+
+def _build_report(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    unknown = sorted(set(params) - {"runs"})
+    if unknown:
+        raise HypError(f"report: unknown parameter '{unknown[0]}' (known: runs)")
+    return {"runs": str(params["runs"]) if "runs" in params else None}
+
+
+def _run_report(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.report import write_report
+
+    return write_report(Path(config["runs"] or folder.parent), folder)
+
+
+def _seconds(value: float) -> Callable[[dict[str, Any], Inputs], float]:
+    return lambda _config, _inputs: value
+
+
+STAGE_TYPES: dict[str, StageType] = {s.name: s for s in (
+    StageType("collect-minigrid", "hyp collect minigrid: a DoorMultiKey dataset (data.h5)",
+              _build_collect_minigrid, _run_collect_minigrid, _estimate_collect_minigrid),
+    StageType("train-classifiers", "hyp train-classifiers: a classifier run",
+              _build_train_classifiers, _run_train_classifiers, _estimate_train_classifiers,
+              resumable=True),
+    StageType("train-options", "hyp train-options: DQN options in one task",
+              _build_train_options, _run_train_options, _estimate_train_options),
+    StageType("run-agent", "hyp run-agent: the agent (or a flat baseline) on one task",
+              _build_run_agent, _run_run_agent, _estimate_run_agent),
+    StageType("eval-classifiers", "hyp eval-classifiers: member accuracies on held-out data",
+              _build_eval_classifiers, _run_eval_classifiers, _seconds(30.0)),
+    StageType("plot-minigrid", "hyp plot: Figures 5 and 6 from the agent runs",
+              _build_plot_minigrid, _run_plot_minigrid, _seconds(10.0), aggregate=True),
+    StageType("montezuma-classifier", "hyp montezuma-classifier: Figure 2",
+              _build_montezuma_classifier, _run_montezuma_classifier,
+              _estimate_montezuma_classifier, resumable=True),
+    StageType("montezuma-policy", "hyp montezuma-policy: Figures 3 and 4",
+              _build_montezuma_policy, _run_montezuma_policy, _estimate_montezuma_policy,
+              resumable=True),
+    StageType("report", "hyp report: report.md, each claim of the paper checked",
+              _build_report, _run_report, _seconds(20.0), aggregate=True),
+)}
