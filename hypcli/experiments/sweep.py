@@ -436,12 +436,14 @@ def _now() -> str:
 
 @dataclass
 class Outcome:
-    """What a sweep did to each cell: status (done, skipped, failed, blocked), time, error."""
+    """What a sweep did to each cell: status (done, skipped, failed, blocked), time, error, and
+    how often it was started (2: retried)."""
 
     cells: list[Cell]
     status: dict[int, str]
     seconds: dict[int, float]
     errors: dict[int, str]
+    attempts: dict[str, int]
     wall_seconds: float
     ray_start_seconds: float
 
@@ -583,7 +585,10 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
                 seconds[cell.index] = float(result["seconds"])
                 settle(cell, "done")
             view.update(ray.get(tracker.poll.remote()))
-    outcome = Outcome(cells, status, seconds, errors, time.perf_counter() - begin, ray_start)
+    attempts = {k: len(v) for k, v in ray.get(tracker.poll.remote()).items()}
+    outcome = Outcome(cells, status, seconds, errors, attempts, time.perf_counter() - begin,
+                      ray_start)
+    record.attempts = attempts
     record.write(status, seconds, errors, finished=True)
     return outcome
 
@@ -606,12 +611,14 @@ class _SweepRecord:
                      "estimated_cpu_hours": round(sum(c.estimate for c in cells) / 3600, 3),
                      "provenance": provenance()}
         self.begin = time.perf_counter()
+        self.attempts: dict[str, int] = {}
 
     def write(self, status: dict[int, str], seconds: dict[int, float], errors: dict[int, str],
               finished: bool = False) -> None:
         rows = [{"id": c.id, "type": c.stage.type, "status": status.get(c.index, "waiting"),
                  "seconds": seconds.get(c.index), "estimate_seconds": round(c.estimate, 1),
-                 "error": errors.get(c.index), "folder": str(c.folder)} for c in self.cells]
+                 "error": errors.get(c.index), "attempts": self.attempts.get(c.id),
+                 "folder": str(c.folder)} for c in self.cells]
         write_json(self.path, {**self.head, "finished": _now() if finished else None,
                                "wall_seconds": round(time.perf_counter() - self.begin, 1),
                                "cpu_seconds": round(sum(seconds.values()), 1), "cells": rows})

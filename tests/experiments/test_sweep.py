@@ -1,0 +1,216 @@
+"""`hyp sweep` on a local Ray with 2 CPUs: same results as the cells run one by one, resume
+after a kill, failures reported while the rest finish, and bad specs rejected in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+ray = pytest.importorskip("ray")
+
+from hypcli.experiments.sweep import load_spec, marker, parse_spec, plan, run_sweep  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+
+TINY = """
+name: tiny
+runs: {runs}
+axes:
+  seed: [0, 1]
+stages:
+  - name: data
+    type: collect-minigrid
+    over: [seed]
+    key: "s{{seed}}"
+    params: {{seeds: ["{{seed}}"], random_placements: 20, size: 6}}
+  - name: cls
+    type: train-classifiers
+    over: [seed]
+    key: "cnn-s{{seed}}"
+    params:
+      labeled: {{ref: data}}
+      method: cnn
+      seed: "{{seed}}"
+      preset: minigrid-demo
+      subgoal: CollectRedKey
+      epochs: 3
+"""
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray with 2 CPUs for every test here (its start is the slow part)."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    yield ray.get_runtime_context().gcs_address
+    ray.shutdown()
+
+
+def _spec_file(tmp: Path, runs: Path, text: str = TINY) -> Path:
+    path = tmp / "spec.yaml"
+    path.write_text(text.format(runs=runs))
+    return path
+
+
+@pytest.fixture(scope="module")
+def one_by_one(tmp_path_factory: pytest.TempPathFactory) -> dict[int, Path]:
+    """The four cells run by hand, one after another, with the stage functions themselves."""
+    from hypcli.classifiers.config import resolve_config
+    from hypcli.classifiers.train import load_training_data, train_classifiers
+    from hypcli.data.collect_minigrid import MiniGridCollectConfig, collect_minigrid
+
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("by-hand")
+    runs = {}
+    for seed in (0, 1):
+        data = collect_minigrid(MiniGridCollectConfig(seeds=[seed], out=out / f"d{seed}.h5",
+                                                      random_placements=20, size=6),
+                                show_progress=False)
+        domain, training = load_training_data([Path(data)], [], "CollectRedKey", "cnn")
+        config = resolve_config(domain, "minigrid-demo", method="cnn", seed=seed, epochs=3, threads=1)
+        runs[seed] = Path(train_classifiers(config, training, out / f"c{seed}",
+                                            show_progress=False).path)
+        runs[seed + 10] = Path(data)
+    return runs
+
+
+def _same_results(runs: Path, reference: dict[int, Path]) -> None:
+    for seed in (0, 1):
+        with h5py.File(runs / "data" / f"s{seed}" / "data.h5") as a, \
+                h5py.File(reference[seed + 10]) as b:
+            assert np.array_equal(a["observations"][:], b["observations"][:])
+            assert np.array_equal(a["labels/CollectRedKey"][:], b["labels/CollectRedKey"][:])
+        got = torch.load(runs / "cls" / f"cnn-s{seed}" / "model.pt", weights_only=True)
+        want = torch.load(reference[seed] / "model.pt", weights_only=True)
+        assert got["state_dict"].keys() == want["state_dict"].keys()
+        for key, value in want["state_dict"].items():
+            assert torch.equal(got["state_dict"][key], value), key
+
+
+def test_tiny_sweep_matches_the_cells_run_one_by_one(local_ray, tmp_path, one_by_one) -> None:
+    spec = load_spec(str(_spec_file(tmp_path, tmp_path / "runs")))
+    outcome = run_sweep(spec, show_progress=False)
+    assert sorted(outcome.status.values()) == ["done"] * 4
+    _same_results(tmp_path / "runs", one_by_one)
+    again = run_sweep(spec, show_progress=False)
+    assert sorted(again.status.values()) == ["skipped"] * 4
+
+
+def test_killed_sweep_resumes_without_rerunning_finished_cells(local_ray, tmp_path,
+                                                               one_by_one) -> None:
+    runs = tmp_path / "runs"
+    path = _spec_file(tmp_path, runs)
+    env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    proc = subprocess.Popen([sys.executable, "-m", "hypcli", "sweep", str(path), "--quiet",
+                             "--address", local_ray], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    markers = runs / ".sweep" / "cells"
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(markers.glob("*.done.json")):
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {p.name: p.read_text() for p in markers.glob("*.done.json")}
+    assert 1 <= len(finished) < 4, finished.keys()
+    mtimes = {p: p.stat().st_mtime_ns for p in runs.rglob("*") if p.is_file()
+              and any(p.is_relative_to(runs / stage / key) for stage, key in
+                      (n.split(".")[0].split("__") for n in finished))}
+    outcome = run_sweep(load_spec(str(path)), show_progress=False)
+    by_id = {c.id: outcome.status[c.index] for c in outcome.cells}
+    for name in finished:
+        cell_id = name.split(".")[0].replace("__", "/")
+        assert by_id[cell_id] == "skipped"
+        assert (markers / name).read_text() == finished[name]
+    assert all(p.stat().st_mtime_ns == t for p, t in mtimes.items())
+    assert sorted(by_id.values()).count("done") == 4 - len(finished)
+    _same_results(runs, one_by_one)
+
+
+def test_a_failing_cell_is_retried_reported_and_the_rest_finish(local_ray, tmp_path) -> None:
+    text = TINY[:TINY.index("  - name: cls")] + """  - name: unl
+    type: collect-minigrid
+    params: {{seeds: [2], unlabeled: true, random_placements: 0, size: 6}}
+  - name: broken              # an unlabeled file as labeled data: fails when it runs
+    type: train-classifiers
+    params: {{labeled: {{ref: unl}}, method: cnn, preset: minigrid-demo, subgoal: CollectRedKey}}
+  - name: after-broken
+    type: eval-classifiers
+    params: {{run: {{ref: broken}}, data: [{{ref: data, where: {{seed: 0}}}}]}}
+"""
+    runs = tmp_path / "runs"
+    spec = load_spec(str(_spec_file(tmp_path, runs, text)))
+    outcome = run_sweep(spec, show_progress=False)
+    by_id = {c.id: c for c in outcome.cells}
+    status = {cid: outcome.status[c.index] for cid, c in by_id.items()}
+    assert status == {"data/s0": "done", "data/s1": "done", "unl": "done", "broken": "failed",
+                      "after-broken": "blocked"}
+    assert "is an unlabeled file" in outcome.errors[by_id["broken"].index]
+    assert "broken" in outcome.errors[by_id["after-broken"].index]
+    assert outcome.attempts["broken"] == 2  # retried once
+    record = json.loads((runs / ".sweep" / "tiny.json").read_text())
+    assert {c["id"]: c["status"] for c in record["cells"]}["broken"] == "failed"
+    assert not marker(runs, "broken", "done").exists()
+
+
+def test_plan_resolves_refs_templates_and_digests(tmp_path) -> None:
+    spec = load_spec("doormultikey-demo", runs=tmp_path, overrides={"steps": 1234})
+    cells = {c.id: c for c in plan(spec)}
+    assert len([c for c in cells if c.startswith("agent/")]) == 12
+    divdis = cells["agent/divdis-t4-s1"].config
+    assert divdis["steps"] == 1234 and divdis["task_seed"] == 4 and divdis["seed"] == 1
+    assert divdis["classifiers"] == str(tmp_path / "classifiers" / "divdis-s1")
+    assert cells["agent/perfect-t3-s0"].config["classifiers"] is None
+    assert cells["agent/flat-ppo-t3-s0"].config["options_dir"] is None
+    assert "train-options" not in {c.stage.type for c in cells.values()}
+    other = {c.id: c for c in plan(load_spec("doormultikey-demo", runs=tmp_path,
+                                             overrides={"steps": 999}))}
+    assert other["agent/cnn-t3-s0"].digest != cells["agent/cnn-t3-s0"].digest
+    assert other["classifiers/cnn-s0"].digest == cells["classifiers/cnn-s0"].digest
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("type: collect-minigrid", "type: collect-moon"), "unknown stage type 'collect-moon'"),
+    (("over: [seed]", "over: [room]"), "unknown axis 'room'"),
+    (("random_placements: 20", "random_placement: 20"), "unknown parameter 'random_placement'"),
+    (("labeled: {{ref: data}}", "labeled: {{ref: nothing}}"), "ref 'nothing' is not an earlier stage"),
+    (("seed: \"{{seed}}\"", "seed: \"{{seed + x}}\""), "unknown name 'x'"),
+])
+def test_bad_specs_are_one_line_and_exit_2(tmp_path, edit, message) -> None:
+    path = _spec_file(tmp_path, tmp_path / "runs", TINY.replace(*edit))
+    result = subprocess.run([sys.executable, "-m", "hypcli", "sweep", str(path), "--dry-run"],
+                            capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 2
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_every_packaged_spec_plans(tmp_path) -> None:
+    from hypcli.experiments.sweep import spec_names
+
+    names = spec_names()
+    assert {"doormultikey-demo", "doormultikey-small", "doormultikey-paper", "montezuma-fig2-demo",
+            "montezuma-fig2-paper", "montezuma-fig34-demo", "montezuma-fig34-paper"} <= set(names)
+    for name in names:
+        cells = plan(load_spec(name, runs=tmp_path))
+        assert cells[-1].stage.type == "report"
+    paper = plan(load_spec("doormultikey-paper", runs=tmp_path))
+    agents = [c for c in paper if c.stage.type == "run-agent"]
+    assert len(agents) == 60 and {c.config["steps"] for c in agents} == {1_500_000}
+
+
+def test_spec_text_errors(tmp_path) -> None:
+    from hypcli.errors import HypError
+
+    with pytest.raises(HypError, match="'runs'"):
+        parse_spec("stages: [{name: a, type: report}]", "x.yaml")
+    with pytest.raises(HypError, match="no variable 'steps'"):
+        parse_spec("runs: r\nstages: [{name: a, type: report}]", "x.yaml", overrides={"steps": 1})
