@@ -1,0 +1,121 @@
+"""`hyp report`: "not run" without runs, "does not hold" on made-up runs that contradict the
+paper, "holds" on made-up runs that agree with it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hypcli.agent.hierarchical import TERMINATION_FIELDS
+from hypcli.experiments.report import write_report
+
+SUBGOALS = ("CollectRedKey", "CollectGreenKey")
+
+
+def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: float,
+               least_true: float) -> None:
+    """A run-agent folder: episodes ending at `final` reward, and for divdis/standard two
+    hypotheses per subgoal whose executions end at the subgoal `most_true` / `least_true` of
+    the time (member 0 chosen most)."""
+    folder.mkdir(parents=True)
+    task = 3 + seed % 7
+    episodes = [[(i + 1) * 100, final, 100, 5] for i in range(20)]
+    if method.startswith("flat-"):
+        skills, choices, term = ["left", "right"], [10, 10], []
+    else:
+        k = 2 if method in ("divdis", "standard") else 1
+        skills = [f"{s}/{j}" for s in SUBGOALS for j in range(k)]
+        choices = [30 if j == 0 else 3 for s in SUBGOALS for j in range(k)]
+        term = []
+        for i, name in enumerate(skills):
+            rate = most_true if name.endswith("/0") else least_true
+            n = choices[i]
+            term += [(i, 1, 1, 1, int(e < round(rate * n)), 4, 10 * e) for e in range(n)]
+    arr = np.array(term, dtype=np.int64).reshape(-1, len(TERMINATION_FIELDS))
+    np.savez(folder / "terminations.npz", **{k: arr[:, i] for i, k in enumerate(TERMINATION_FIELDS)})
+    (folder / "records.json").write_text(json.dumps({"skills": skills, "choices": choices,
+                                                     "episodes": episodes}))
+    (folder / "run.json").write_text(json.dumps({
+        "stage": "run-agent", "method": method, "task_seed": task, "seed": seed,
+        "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}))
+
+
+def _agents(root: Path, finals: dict[str, float], most: float, least: float) -> None:
+    for method, final in finals.items():
+        for seed in (0, 1):
+            _agent_run(root / "agent" / f"{method}-s{seed}", method, seed,
+                       final + 0.01 * seed, most, least)
+
+
+def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: dict[str, float]) -> None:
+    """results.json of the two Montezuma experiments, one folder per seed: best-member
+    balanced accuracy (at 1 room, at 2 rooms) and termination distance at one room."""
+    for seed in (0, 1, 2):
+        cells = [{"method": m, "seed": seed, "n_rooms": n, "added_room": 1,
+                  "best_balanced_accuracy": acc[n - 1] + 0.005 * seed,
+                  "best_accuracy": acc[n - 1], "unseen_best_balanced_accuracy": acc[n - 1]}
+                 for m, acc in accuracy.items() for n in (1, 2)]
+        folder = root / "classifiers" / f"s{seed}"
+        folder.mkdir(parents=True)
+        (folder / "results.json").write_text(json.dumps({
+            "format": "hypcli.experiments.montezuma_classifier", "seeds": [seed],
+            "settings": {"scale": "demo", "rooms": [1, 0], "eval_rooms": [1, 0]},
+            "majority_accuracy": 0.8, "cells": cells}))
+        pcells = [{"method": m, "seed": seed, "n_rooms": 1, "ladder": 0, "rooms": [1],
+                   "executions": [{"distance": d + seed, "fired": True, "in_target_room": True}
+                                  for _ in range(4)]} for m, d in distance.items()]
+        folder = root / "policy" / f"s{seed}"
+        folder.mkdir(parents=True)
+        (folder / "results.json").write_text(json.dumps({
+            "format": "hypcli.experiments.montezuma_policy", "seeds": [seed],
+            "settings": {"scale": "demo", "steps": 10, "executions": 4, "seeds": [seed], "ladders": [0],
+                         "classifiers": str(root / "classifiers" / f"s{seed}")},
+            "cells": pcells}))
+
+
+def _verdicts(path: Path) -> dict[str, str]:
+    rows = json.loads((path.parent / "report.json").read_text())["rows"]
+    return {r["claim"]: r["verdict"] for r in rows}
+
+
+def test_every_claim_is_not_run_without_runs(tmp_path: Path) -> None:
+    (tmp_path / "runs").mkdir()
+    path = write_report(tmp_path / "runs", tmp_path / "out")
+    assert set(_verdicts(path).values()) == {"not run"}
+    assert "not run" in path.read_text()
+
+
+def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.9, "divdis": 0.2, "standard": 0.3, "cnn": 0.8, "flat-dqn": 0.7,
+                   "flat-ppo": 0.6}, most=0.1, least=0.9)
+    _montezuma(runs, {"cnn": (0.9, 0.9), "standard": (0.6, 0.7), "divdis": (0.6, 0.95)},
+               {"cnn": 10.0, "divdis": 12.0})
+    path = write_report(runs, tmp_path / "out")
+    assert set(_verdicts(path).values()) == {"does not hold"}
+    text = path.read_text()
+    assert "(2 seeds, tasks 3,4)" in text and "(3 seeds" in text
+    for figure in ("figure2.png", "figure3.png", "figure5.png", "figure6.png"):
+        assert (tmp_path / "out" / figure).is_file() and f"]({figure})" in text
+
+
+def test_made_up_runs_agreeing_with_the_paper_hold(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.95, "divdis": 0.9, "standard": 0.88, "cnn": 0.5, "flat-dqn": 0.0,
+                   "flat-ppo": 0.05}, most=0.95, least=0.1)
+    _montezuma(runs, {"cnn": (0.51, 0.9), "standard": (0.6, 0.91), "divdis": (0.7, 0.92)},
+               {"cnn": 20.0, "divdis": 9.0})
+    verdicts = _verdicts(write_report(runs, tmp_path / "out"))
+    assert set(verdicts.values()) == {"holds"}, verdicts
+
+
+def test_missing_methods_are_not_run(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.9, "divdis": 0.9}, most=0.9, least=0.1)
+    verdicts = _verdicts(write_report(runs, tmp_path / "out"))
+    assert verdicts["Figure 5, ensembles"] == "not run"  # no standard runs
+    assert verdicts["Figure 5, flat baselines"] == "not run"
+    assert verdicts["Figure 6"] == "holds"
+    assert verdicts["Figure 2, one room"] == "not run"
