@@ -96,7 +96,7 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
     path = write_report(runs, tmp_path / "out")
     assert set(_verdicts(path).values()) == {"does not hold"}
     text = path.read_text()
-    assert "(2 seeds, tasks 3,4)" in text and "(3 seeds" in text
+    assert "(2 seeds, tasks 3,4; 2,000 env steps)" in text and "(3 seeds" in text
     for figure in ("figure2.png", "figure3.png", "figure5.png", "figure6.png"):
         assert (tmp_path / "out" / figure).is_file() and f"]({figure})" in text
 
