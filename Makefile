@@ -4,7 +4,6 @@ VENV := .venv
 PY := $(VENV)/bin/python
 HYP := $(VENV)/bin/hyp
 STAMP := $(VENV)/.installed
-DATA := datasets
 SCALE ?= demo
 
 .PHONY: install test demo minigrid montezuma-classifier montezuma-policy bench clean
