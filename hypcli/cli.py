@@ -398,6 +398,9 @@ def run_agent_cmd(
     replay_start_size: ReplayStartSize = dqn_default("replay_start_size"),
     target_update_interval: TargetUpdateInterval = dqn_default("target_update_interval"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
+    checkpoint_every: Annotated[int, typer.Option(
+        min=1, help="Save a checkpoint at the first episode end after every this many env steps "
+                    "(and on Ctrl-C).")] = agent_default("checkpoint_every"),
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out up to --steps.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -415,7 +418,7 @@ def run_agent_cmd(
         options = options / "options"
     config = AgentConfig(method=method, out=out_path, classifiers=classifiers, task_seed=task_seed,
                          steps=steps, seed=seed, timeout=timeout, learning=learning, mask=mask,
-                         random_start=random_start, options_dir=options,
+                         random_start=random_start, options_dir=options, checkpoint_every=checkpoint_every,
                          max_episode_steps=max_episode_steps, resume=resume, force=force,
                          dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps, count_bonus=count_bonus,
                                        replay_start_size=replay_start_size,

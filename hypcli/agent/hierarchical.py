@@ -20,9 +20,13 @@ from __future__ import annotations
 
 import contextlib
 import json
-import shutil
+import pickle
+import random
+import signal
+import threading
 import warnings
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -36,7 +40,7 @@ from hypcli.errors import HypError
 from hypcli.options.learning import LEARNING
 from hypcli.options.networks import MaskedPolicyValue, grid_of
 from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
-from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, import_pfrl
+from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
 from hypcli.options.train import N_ACTIONS, _jsonable, load_options, load_terminations, make_options
 from hypcli.progress import progress_bar
 from hypcli.provenance import atomic_path, provenance
@@ -78,7 +82,7 @@ def make_ppo(config: PPOConfig, n_choices: int, renderer: LayoutRenderer, obs_sh
         entropy_coef=config.entropy_coef, update_interval=config.update_interval,
         minibatch_size=config.batch_size, epochs=config.epochs, clip_eps=config.clip_eps,
         standardize_advantages=True, max_grad_norm=config.max_grad_norm,
-        batch_states=RenderMaskedStates(renderer))
+        batch_states=RenderMaskedStates(renderer), phi=identity)
 
 
 class Skill(Protocol):
@@ -105,7 +109,10 @@ class AgentConfig:
     """What `hyp run-agent` needs. `steps` is the budget in env steps (primitive actions), the
     pretraining of `options_dir` included; `learning` is how options learn ('intra' or
     'separate'), `mask` removes options whose hypothesis holds from the controller's choice,
-    `random_start` resets keys at random (`DoorMultiKeyEnv`)."""
+    `random_start` resets keys at random (`DoorMultiKeyEnv`). With `checkpoint`, the whole
+    agent is saved at the first episode end after every `checkpoint_every` env steps, on
+    Ctrl-C and at the end, so a killed run resumes (`resume`) to the records an uninterrupted
+    run would have written."""
 
     method: str
     out: Path
@@ -121,6 +128,7 @@ class AgentConfig:
     grid_size: int = 8
     max_episode_steps: int | None = None
     checkpoint: bool = True
+    checkpoint_every: int = 10_000
     resume: bool = False
     force: bool = False
     dqn: DQNConfig = field(default_factory=DQNConfig)
@@ -139,17 +147,6 @@ class Records:
     def to_json(self) -> dict[str, Any]:
         return {"skills": self.skill_names, "choices": self.choices.tolist(),
                 "episodes": [list(e) for e in self.episodes]}
-
-    @classmethod
-    def from_files(cls, folder: Path) -> Records:
-        data = json.loads((folder / "records.json").read_text())
-        rec = cls(data["skills"])
-        rec.episodes = [(int(a), float(b), int(c), int(d)) for a, b, c, d in data["episodes"]]
-        rec.choices = np.array(data["choices"], dtype=np.int64)
-        term = np.load(folder / "terminations.npz")
-        rec.terminations = [tuple(int(v) for v in row) for row in
-                            np.stack([term[k] for k in TERMINATION_FIELDS], axis=1)]
-        return rec
 
     def save(self, folder: Path) -> None:
         with atomic_path(folder / "records.json") as tmp:
@@ -206,6 +203,7 @@ class HierarchicalAgent:
         else:
             self.controller = make_ppo(config.ppo, len(self.skills), renderer, obs_shape)
         self.records = Records([s.name for s in self.skills])
+        self.state: np.ndarray | None = None  # None between episodes
 
     def observation(self, state: np.ndarray):
         """What the controller sees: the state, and for PPO the mask of choosable skills."""
@@ -215,55 +213,98 @@ class HierarchicalAgent:
             return state, ~self.options.fires(state)
         return state, np.ones(len(self.skills), dtype=bool)
 
-    def train(self, total_steps: int, show_progress: bool = True) -> None:
-        """Run the task until `total_steps` env steps have been taken in all."""
+    def begin_episode(self) -> None:
+        self.env.reset()
+        self.state, self.episode = self.env.get_state(), [0.0, 0, 0]  # reward, length, decisions
+
+    def decide(self, total_steps: int) -> bool:
+        """One controller decision and the skill it runs; True when it ended the episode."""
         env, rec = self.env, self.records
-        env.reset()
-        state, ep_reward, ep_len, ep_decisions = env.get_state(), 0.0, 0, 0
-        with progress_bar(show_progress) as bar:
+        idx = int(self.controller.act(self.observation(self.state)))
+        skill = self.skills[idx]
+        ex = skill.execute(env, self.state, learn=True, max_steps=total_steps - self.step)
+        self.step += ex.steps
+        self.episode[0] += ex.task_reward
+        self.episode[1] += ex.steps
+        self.episode[2] += 1
+        rec.choices[idx] += 1
+        if isinstance(skill, Option):
+            truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
+            rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
+                                     int(truth), ex.steps, self.step))
+        self.controller.observe(self.observation(ex.state), ex.task_reward, ex.task_terminated,
+                                ex.task_truncated or self.step >= total_steps)
+        self.state = ex.state
+        if not (ex.task_terminated or ex.task_truncated):
+            return False
+        reward, length, decisions = self.episode
+        rec.episodes.append((self.step, reward, length, decisions))
+        self.state = None
+        return True
+
+    def train(self, total_steps: int, show_progress: bool = True,
+              checkpoint: Callable[[HierarchicalAgent], None] | None = None, every: int = 10_000) -> None:
+        """Run the task until `total_steps` env steps have been taken in all.
+
+        `checkpoint(agent)` is called at the first episode end after every `every` env steps
+        and, between two decisions, when Ctrl-C arrives (then KeyboardInterrupt is raised).
+        """
+        due = self.step + every
+        with progress_bar(show_progress) as bar, interruptible(checkpoint is not None) as interrupted:
             task = bar.add_task(f"{self.config.method} t{self.config.task_seed}", total=total_steps,
                                 completed=self.step)
             while self.step < total_steps:
-                idx = int(self.controller.act(self.observation(state)))
-                skill = self.skills[idx]
-                ex = skill.execute(env, state, learn=True, max_steps=total_steps - self.step)
-                self.step += ex.steps
-                ep_reward += ex.task_reward
-                ep_len += ex.steps
-                ep_decisions += 1
-                rec.choices[idx] += 1
-                if isinstance(skill, Option):
-                    truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
-                    rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
-                                             int(truth), ex.steps, self.step))
-                episode_over = ex.task_terminated or ex.task_truncated
-                self.controller.observe(self.observation(ex.state), ex.task_reward, ex.task_terminated,
-                                        ex.task_truncated or self.step >= total_steps)
-                state = ex.state
-                if episode_over:
-                    rec.episodes.append((self.step, ep_reward, ep_len, ep_decisions))
-                    recent = [e[1] for e in rec.episodes[-20:]]
-                    bar.update(task, info=f"ep {len(rec.episodes)} mean20 {np.mean(recent):.3f}")
-                    env.reset()
-                    state, ep_reward, ep_len, ep_decisions = env.get_state(), 0.0, 0, 0
+                if self.state is None:
+                    self.begin_episode()
+                ended = self.decide(total_steps)
+                if ended:
+                    recent = [e[1] for e in self.records.episodes[-20:]]
+                    bar.update(task, info=f"ep {len(self.records.episodes)} mean20 {np.mean(recent):.3f}")
                 bar.update(task, completed=self.step)
+                if checkpoint is not None and (interrupted[0] or (ended and self.step >= due)):
+                    checkpoint(self)
+                    due = self.step + every
+                    if interrupted[0]:
+                        raise KeyboardInterrupt
 
-    def save(self, folder: Path) -> None:
-        """A checkpoint to resume from: controller, options (with replay) and the step count."""
-        folder.mkdir(parents=True, exist_ok=True)
-        snapshot = self.config.method == "flat-dqn"
-        (self.controller.save_snapshot if snapshot else self.controller.save)(str(folder / "controller"))
-        if self.options is not None:
-            self.options.save(folder / "options")
-        (folder / "state.json").write_text(json.dumps({"step": self.step, "pretrain_steps": self.pretrain_steps}))
 
-    def load(self, folder: Path) -> None:
-        snapshot = self.config.method == "flat-dqn"
-        (self.controller.load_snapshot if snapshot else self.controller.load)(str(folder / "controller"))
-        if self.options is not None:
-            self.options.load(folder / "options")
-        saved = json.loads((folder / "state.json").read_text())
-        self.step, self.pretrain_steps = int(saved["step"]), int(saved["pretrain_steps"])
+@contextlib.contextmanager
+def interruptible(enabled: bool):
+    """Turn Ctrl-C into a flag the training loop reads between decisions, so a checkpoint is
+    never taken in the middle of an update."""
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield [False]
+        return
+    received = [False]
+    previous = signal.signal(signal.SIGINT, lambda *_: received.__setitem__(0, True))
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+CHECKPOINT = "agent.pkl"
+"""The whole agent (controller, options and their replay, env, records) and the RNG states."""
+
+
+def save_checkpoint(agent: HierarchicalAgent, folder: Path) -> None:
+    """Pickle the agent with numpy's, torch's and Python's RNG states, atomically."""
+    rng = {"numpy": np.random.get_state(), "torch": torch.get_rng_state(), "python": random.getstate()}
+    (folder / "checkpoint").mkdir(parents=True, exist_ok=True)
+    with atomic_path(folder / "checkpoint" / CHECKPOINT) as tmp:
+        with open(tmp, "wb") as fh:
+            pickle.dump({"agent": agent, "rng": rng}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    agent.records.save(folder)
+
+
+def load_checkpoint(folder: Path) -> HierarchicalAgent:
+    """The agent of `save_checkpoint`, with the RNGs put back where they were."""
+    with open(folder / "checkpoint" / CHECKPOINT, "rb") as fh:
+        saved = pickle.load(fh)
+    np.random.set_state(saved["rng"]["numpy"])
+    torch.set_rng_state(saved["rng"]["torch"])
+    random.setstate(saved["rng"]["python"])
+    return saved["agent"]
 
 
 def summarize(records: Records, steps: int) -> dict[str, Any]:
@@ -282,61 +323,63 @@ def summarize(records: Records, steps: int) -> dict[str, Any]:
             "most_chosen": records.most_chosen(), "per_subgoal": per_subgoal}
 
 
-def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
-    """Train one agent on task `task_seed` for `steps` env steps; write records and a checkpoint.
+def run_record(config: AgentConfig, agent: HierarchicalAgent, status: str) -> dict[str, Any]:
+    return {"stage": "run-agent", "status": status, "method": config.method, "task_seed": config.task_seed,
+            "seed": config.seed, "config": _jsonable(asdict(config)), "pretrain_steps": agent.pretrain_steps,
+            "summary": summarize(agent.records, agent.step), "provenance": provenance()}
 
-    With `force`, an existing run in `out` is replaced only once the new one is complete.
+
+def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
+    """Train one agent on task `task_seed` for `steps` env steps; write records and checkpoints.
+
+    `run.json` says "training" until the run is complete. With `force`, an existing run in
+    `out` is replaced only once the new one is complete.
     """
     out = Path(config.out)
     if config.resume:
-        if not (out / "checkpoint" / "state.json").is_file():
+        if not (out / "checkpoint" / CHECKPOINT).is_file():
             raise HypError(f"cannot resume: {out} has no checkpoint")
         saved = read_json(out / "run.json", "run record")
-        read_json(out / "records.json", "records file")
         with loading(out, "a `hyp run-agent` output"):
-            done = int(read_json(out / "checkpoint" / "state.json", "checkpoint")["step"])
             saved_method, saved_task = saved["config"]["method"], saved["config"]["task_seed"]
         if saved_method != config.method or saved_task != config.task_seed:
             raise HypError(f"cannot resume: {out} is a {saved_method} run on task {saved_task}")
-        if config.steps <= done:
-            raise HypError(f"cannot resume: the run in {out} has taken {done} steps already; "
-                           f"pass --steps above {done} to continue it")
     elif out.exists() and not config.force:
         raise HypError(f"{out} exists; pass --force to overwrite it or --resume to continue it")
     elif out.is_dir() and any(out.iterdir()) and not (out / "run.json").is_file() \
             and not (out / "checkpoint").is_dir():
         raise HypError(f"{out} is not a `hyp run-agent` output; --force only replaces those, "
                        f"choose another --out")
-    if config.steps < 1 or config.timeout < 1:
-        raise HypError("steps and timeout must be positive")
-    pfrl = import_pfrl()
-    pfrl.utils.set_random_seed(config.seed)
-    env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size,
-                          max_steps=config.max_episode_steps, random_start=config.random_start)
-    env.reset(seed=config.task_seed)
-    with loading(config.options_dir, "a `hyp train-options` output") \
-            if config.options_dir is not None else contextlib.nullcontext():
-        agent = HierarchicalAgent(config, env)
+    if config.steps < 1 or config.timeout < 1 or config.checkpoint_every < 1:
+        raise HypError("steps, timeout and checkpoint interval must be positive")
     if config.resume:
         with loading(out, "a `hyp run-agent` checkpoint"):
-            agent.load(out / "checkpoint")
-            agent.records = Records.from_files(out)
-        if agent.records.skill_names != [s.name for s in agent.skills]:
-            raise HypError(f"cannot resume: the skills in {out} do not match")
+            agent = load_checkpoint(out)
+        if config.steps <= agent.step:
+            raise HypError(f"cannot resume: the run in {out} has taken {agent.step} steps already; "
+                           f"pass --steps above {agent.step} to continue it")
+        agent.config = replace(agent.config, steps=config.steps)
+        config = agent.config
+    else:
+        pfrl = import_pfrl()
+        pfrl.utils.set_random_seed(config.seed)
+        env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size,
+                              max_steps=config.max_episode_steps, random_start=config.random_start)
+        env.reset(seed=config.task_seed)
+        with loading(config.options_dir, "a `hyp train-options` output") \
+                if config.options_dir is not None else contextlib.nullcontext():
+            agent = HierarchicalAgent(config, env)
     with replacing(out, config.force and not config.resume) as folder:
         folder.mkdir(parents=True, exist_ok=True)
-        agent.train(config.steps, show_progress=show_progress)
-        agent.records.save(folder)
-        if config.checkpoint:
-            staging = folder / "checkpoint.tmp"
-            shutil.rmtree(staging, ignore_errors=True)
-            agent.save(staging)
-            shutil.rmtree(folder / "checkpoint", ignore_errors=True)
-            staging.rename(folder / "checkpoint")
-        record = {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
-                  "seed": config.seed, "config": _jsonable(asdict(config)),
-                  "pretrain_steps": agent.pretrain_steps,
-                  "summary": summarize(agent.records, agent.step), "provenance": provenance()}
         with atomic_path(folder / "run.json") as tmp:
-            tmp.write_text(json.dumps(record, indent=1))
+            tmp.write_text(json.dumps(run_record(config, agent, "training"), indent=1))
+        agent.train(config.steps, show_progress=show_progress,
+                    checkpoint=(lambda a: save_checkpoint(a, folder)) if config.checkpoint else None,
+                    every=config.checkpoint_every)
+        if config.checkpoint:
+            save_checkpoint(agent, folder)
+        else:
+            agent.records.save(folder)
+        with atomic_path(folder / "run.json") as tmp:
+            tmp.write_text(json.dumps(run_record(config, agent, "complete"), indent=1))
     return out

@@ -31,7 +31,7 @@ from torch import nn
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.networks import GridTorso, grid_of
-from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.pfrl_util import import_pfrl, picklable_replay
 
 LEARNING = ("intra", "separate")
 """The option learners: intra-option Q-learning (shared) or one DQN per option."""
@@ -127,7 +127,7 @@ class IntraOptionDQN:
         self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer))
         self.target = copy.deepcopy(self.model).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.lr, fused=True)
-        self.replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size)
+        self.replay = picklable_replay(pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size))
         self.explorers = [epsilon_greedy(config, n_actions) for _ in range(n_options)]
         self.option_steps = np.zeros(n_options, dtype=np.int64)
         self.transitions = 0

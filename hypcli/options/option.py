@@ -18,7 +18,7 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.networks import grid_of, q_network
-from hypcli.options.pfrl_util import RenderStates, import_pfrl
+from hypcli.options.pfrl_util import RenderStates, identity, import_pfrl, picklable_replay
 from hypcli.options.termination import Termination
 
 
@@ -82,7 +82,15 @@ def lazy_greedy_dqn_class() -> type:
             self.batch_last_obs, self.batch_last_action = list(batch_obs), [action]
             return [action]
 
+    LazyGreedyDQN.__module__, LazyGreedyDQN.__qualname__ = __name__, "LazyGreedyDQN"
     return LazyGreedyDQN
+
+
+def __getattr__(name: str) -> type:
+    """`LazyGreedyDQN` as a module attribute, built on first use, so that pickle finds it."""
+    if name == "LazyGreedyDQN":
+        return lazy_greedy_dqn_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
@@ -95,13 +103,13 @@ def make_dqn(config: DQNConfig, n_actions: int, renderer: LayoutRenderer):
     pfrl = import_pfrl()
     model = q_network(n_actions, hidden=config.hidden, grid=grid_of(renderer))
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
-    replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size)
+    replay = picklable_replay(pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size))
     explorer = epsilon_greedy(config, n_actions)
     return lazy_greedy_dqn_class()(
         model, optimizer, replay, config.gamma, explorer,
         replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
         update_interval=config.update_interval, target_update_interval=config.target_update_interval,
-        batch_states=RenderStates(renderer))
+        batch_states=RenderStates(renderer), phi=identity)
 
 
 @dataclass

@@ -7,7 +7,9 @@ inside pfrl's `batch_states` hook, on the way into the network.
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import functools
 import io
 from collections.abc import Callable, Sequence
 from types import ModuleType
@@ -24,6 +26,19 @@ def import_pfrl() -> ModuleType:
     with contextlib.redirect_stderr(io.StringIO()):
         import pfrl
     return pfrl
+
+
+def identity(x: Any) -> Any:
+    """pfrl's default `phi` is a lambda, which cannot be pickled into a checkpoint."""
+    return x
+
+
+def picklable_replay(replay: Any) -> Any:
+    """pfrl's replay buffers keep their unfinished n-step transitions in a defaultdict built
+    with a lambda, which cannot be pickled into a checkpoint; give it a picklable factory."""
+    factory = functools.partial(collections.deque, [], maxlen=replay.num_steps)
+    replay.last_n_transitions = collections.defaultdict(factory, replay.last_n_transitions)
+    return replay
 
 
 class RenderStates:

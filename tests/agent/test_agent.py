@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 import torch
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
+from hypcli.agent.hierarchical import TERMINATION_FIELDS
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
@@ -108,18 +110,10 @@ def test_deterministic(tmp_path: Path, perfect_run: Path) -> None:
     assert (other / "records.json").read_text() != (perfect_run / "records.json").read_text()
 
 
-def test_save_load_resume(tmp_path: Path) -> None:
+def test_resume_continues_a_finished_run(tmp_path: Path) -> None:
     out = run_agent(tiny("perfect", tmp_path / "r", steps=400), show_progress=False)
-    saved = torch.load(out / "checkpoint" / "controller" / "model.pt")
     first = json.loads((out / "records.json").read_text())
-    env = DoorMultiKeyEnv(task_seed=3, size=6)
-    env.reset()
-    agent = HierarchicalAgent(tiny("perfect", out), env)
-    agent.load(out / "checkpoint")
-    assert agent.step == 400
-    for name, value in agent.controller.model.state_dict().items():
-        assert torch.equal(value, saved[name])
-    assert sum(o.agent.t for o in agent.options) == 400  # option step counters come back
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
     with pytest.raises(HypError, match="exists"):
         run_agent(tiny("perfect", out, steps=800), show_progress=False)
     resumed = run_agent(tiny("perfect", out, steps=800, resume=True), show_progress=False)
@@ -129,6 +123,38 @@ def test_save_load_resume(tmp_path: Path) -> None:
     assert json.loads((resumed / "run.json").read_text())["summary"]["steps"] == 800
     with pytest.raises(HypError, match="cannot resume"):
         run_agent(tiny("flat-ppo", out, steps=900, resume=True), show_progress=False)
+    with pytest.raises(HypError, match="taken 800 steps already"):
+        run_agent(tiny("perfect", out, steps=800, resume=True), show_progress=False)
+
+
+KILLABLE = """
+import sys
+from pathlib import Path
+from hypcli.agent import AgentConfig, run_agent
+from hypcli.options import DQNConfig
+run_agent(AgentConfig(method="perfect", out=Path(sys.argv[1]), task_seed=3, grid_size=6, steps=3000, timeout=10,
+                      max_episode_steps=50, checkpoint_every=500, resume=sys.argv[2] == "resume",
+                      dqn=DQNConfig(replay_start_size=100, epsilon_decay_steps=500)), show_progress=False)
+"""
+
+
+def test_killed_run_resumes_to_the_uninterrupted_records(tmp_path: Path) -> None:
+    """SIGKILL after the first periodic checkpoint, then resume: the same records, choices
+    and terminations as a run that was never interrupted."""
+    run = lambda out, mode: [sys.executable, "-c", KILLABLE, str(out), mode]  # noqa: E731
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert subprocess.run(run(whole, "new"), capture_output=True, timeout=120).returncode == 0
+    proc = subprocess.Popen(run(killed, "new"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while not (killed / "checkpoint" / "agent.pkl").exists() and proc.poll() is None:
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait()
+    assert json.loads((killed / "run.json").read_text())["status"] == "training"
+    done = subprocess.run(run(killed, "resume"), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
+    a, b = np.load(killed / "terminations.npz"), np.load(whole / "terminations.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in TERMINATION_FIELDS)
 
 
 def hyp(*args: str) -> subprocess.CompletedProcess:
