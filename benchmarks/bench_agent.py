@@ -5,8 +5,11 @@ Parts, each in its own process so that peak RSS is its own:
              (SB3 divides pixels by 255 itself), replay 1e5, batch 32, train every 4 steps
   flat-dqn   hypcli's pfrl DQN (prioritized replay of compact states, fused Adam)
   agent-15   the whole hierarchical agent learning: PPO over 15 DQN options (3 ground-truth
-             hypotheses per subgoal standing in for a 3-member ensemble)
+             hypotheses per subgoal standing in for a 3-member ensemble), intra-option
+             learning (one shared replay and network, every option learns from every step)
+  agent-15-separate  the same with one DQN per option, each learning from its own steps
   replay-15  15 option replays filled to the paper's 1e5 transitions each: peak RSS
+  replay-shared  the intra-option learner's single replay for all 15 options at 1e5: peak RSS
 Rates are env steps per CPU second of the process (the machine is shared, so CPU time is
 the steadier figure); wall-clock rates in brackets. The three rate parts run interleaved for
 ROUNDS rounds (sb3, flat, agent, sb3, ...), so a change in machine load hits all of them;
@@ -86,7 +89,7 @@ def part_flat_dqn() -> dict[str, float]:
     return result | {"peak_rss_mb": peak_rss_mb()}
 
 
-def part_agent15() -> dict[str, float]:
+def part_agent15(learning: str = "intra") -> dict[str, float]:
     from hypcli.agent.hierarchical import AgentConfig, HierarchicalAgent, Records
     from hypcli.envs.doormultikey import DoorMultiKeyEnv
     from hypcli.envs.predicates import MINIGRID_SUBGOALS
@@ -97,12 +100,13 @@ def part_agent15() -> dict[str, float]:
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=TASK)
     env.reset()
-    config = AgentConfig(method="perfect", out=Path("unused"),
-                         dqn=DQNConfig(replay_start_size=WARMUP // 15, replay_size=REPLAY))
+    start = WARMUP if learning == "intra" else WARMUP // 15  # one shared replay, or one per option
+    config = AgentConfig(method="perfect", out=Path("unused"), learning=learning,
+                         dqn=DQNConfig(replay_start_size=start, replay_size=REPLAY))
     agent = HierarchicalAgent(config, env)
     terms = [PredicateTermination(s, env.layout) for s in MINIGRID_SUBGOALS for _ in range(3)]
-    agent.options = make_options(terms, config.dqn, env.renderer, config.timeout)
-    agent.skills = list(agent.options)
+    agent.options = make_options(terms, config.dqn, env.renderer, config.timeout, learning)
+    agent.skills = list(agent.options.options)
     from hypcli.agent.hierarchical import make_ppo
     agent.controller = make_ppo(config.ppo, 15, env.renderer, env.observation_space.shape)
     agent.records = Records([s.name for s in agent.skills])
@@ -147,7 +151,28 @@ def part_replay15() -> dict[str, float]:
             "peak_rss_mb": peak_rss_mb()}
 
 
-PARTS = {"sb3-dqn": part_sb3, "flat-dqn": part_flat_dqn, "agent-15": part_agent15, "replay-15": part_replay15}
+def part_replay_shared() -> dict[str, float]:
+    """The intra-option learner's one replay for all 15 options, filled to 1e5 transitions of
+    real agent steps (two compact states, the action, two bits per option)."""
+    from hypcli.envs.doormultikey import DoorMultiKeyEnv
+    from hypcli.envs.predicates import MINIGRID_SUBGOALS
+    from hypcli.options import DQNConfig, OptionSet, PredicateTermination
+
+    env = DoorMultiKeyEnv(task_seed=TASK)
+    env.reset()
+    terms = [PredicateTermination(s, env.layout) for s in MINIGRID_SUBGOALS for _ in range(3)]
+    options = OptionSet(terms, DQNConfig(replay_start_size=REPLAY + 1, replay_size=REPLAY), 7, env.renderer, 50)
+    wall = time.perf_counter()
+    while len(options.learner.replay) < REPLAY:
+        env.reset()
+        options.execute(len(options.learner.replay) % 15, env, env.get_state(), learn=True)
+    return {"transitions": len(options.learner.replay), "fill_s": time.perf_counter() - wall,
+            "peak_rss_mb": peak_rss_mb()}
+
+
+PARTS = {"sb3-dqn": part_sb3, "flat-dqn": part_flat_dqn, "agent-15": part_agent15,
+         "agent-15-separate": lambda: part_agent15("separate"), "replay-15": part_replay15,
+         "replay-shared": part_replay_shared}
 
 
 def run_part(name: str) -> dict[str, float]:
@@ -167,23 +192,27 @@ def main() -> None:
     print(machine_line())
     print(f"DoorMultiKey task {TASK}, {STEPS} timed env steps after {WARMUP} warm-up steps, replay {REPLAY}, "
           "torch threads 1 in every part")
-    rated = ("sb3-dqn", "flat-dqn", "agent-15")
+    rated = ("sb3-dqn", "flat-dqn", "agent-15", "agent-15-separate")
     rounds = [{name: run_part(name) for name in rated} for _ in range(ROUNDS)]
     results = {name: {key: float(np.median([r[name][key] for r in rounds])) for key in rounds[0][name]}
                for name in rated}
     results["replay-15"] = run_part("replay-15")
+    results["replay-shared"] = run_part("replay-shared")
     base = results["sb3-dqn"]["steps_per_cpu_s"]
     print(f"medians over {ROUNDS} interleaved rounds")
     for name in rated:
         r = results[name]
         ratios = [x[name]["steps_per_cpu_s"] / x["sb3-dqn"]["steps_per_cpu_s"] for x in rounds]
-        print(f"{name:>9}: {r['steps_per_cpu_s']:7.0f} steps/cpu-s ({r['steps_per_wall_s']:.0f}/wall-s)  "
+        print(f"{name:>17}: {r['steps_per_cpu_s']:7.0f} steps/cpu-s ({r['steps_per_wall_s']:.0f}/wall-s)  "
               f"{r['steps_per_cpu_s'] / base:5.2f}x sb3-dqn (rounds {min(ratios):.2f}-{max(ratios):.2f}x)  "
               f"peak RSS {r['peak_rss_mb']:.0f} MB")
     r = results["replay-15"]
     naive_gb = r["transitions"] * 2 * 3 * 84 * 84 / 1e9
     print(f"replay-15: 15 x {REPLAY} transitions of compact states, peak RSS {r['peak_rss_mb']:.0f} MB "
           f"(two uint8 frames per transition would be {naive_gb:.0f} GB), filled in {r['fill_s']:.0f} s")
+    r = results["replay-shared"]
+    print(f"replay-shared: the intra-option learner's one replay for 15 options, {r['transitions']} transitions, "
+          f"peak RSS {r['peak_rss_mb']:.0f} MB")
 
 
 if __name__ == "__main__":

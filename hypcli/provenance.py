@@ -60,8 +60,9 @@ def provenance() -> dict[str, object]:
 
 
 @contextlib.contextmanager
-def _deferred_sigint() -> Iterator[list[bool]]:
-    """Hold Ctrl-C while a file is written; C libraries (HDF5) may otherwise swallow it."""
+def deferred_sigint() -> Iterator[list[bool]]:
+    """Hold Ctrl-C as a flag while the block runs: a file being written (C libraries such as HDF5
+    may otherwise swallow it), or a training step that must not stop half-way."""
     if threading.current_thread() is not threading.main_thread():
         yield [False]
         return
@@ -90,7 +91,7 @@ def atomic_path(final: Path) -> Iterator[Path]:
     with locked(final):
         remove_stale_temps(final)
         try:
-            with _deferred_sigint() as interrupted:
+            with deferred_sigint() as interrupted:
                 yield tmp
             if interrupted[0]:
                 raise KeyboardInterrupt

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-import traceback
 from pathlib import Path
 
 import pytest
@@ -19,26 +18,12 @@ import torch
 from hypcli.agent import AgentConfig, run_agent
 from hypcli.classifiers.config import resolve_config
 from hypcli.classifiers.train import load_training_data, train_classifiers
-from hypcli.cli import main
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig
+sys.path.insert(0, str(Path(__file__).parent))
+from cli_in_process import hyp  # noqa: E402
 
 
-def hyp(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture, *args: str
-        ) -> tuple[int, str, str]:
-    """Run `hyp ARGS` in this process; an exception escaping main() counts as a traceback."""
-    monkeypatch.setattr(sys, "argv", ["hyp", *map(str, args)])
-    monkeypatch.setenv("COLUMNS", "200")
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    except Exception:  # noqa: BLE001 - what the user would have seen
-        captured = capsys.readouterr()
-        return 1, captured.out, captured.err + "Traceback\n" + traceback.format_exc()
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def tiny_classifier_run(labeled: Path, out: Path, **overrides) -> Path:
@@ -71,9 +56,7 @@ def probe(minigrid_labeled: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     (paths["badckpt"] / "checkpoints" / "last.pt").write_text("not a checkpoint\n")
     agent = tiny_agent(paths["agents"] / "perfect")
     for name, damage in (("norun", lambda p: (p / "run.json").unlink()),
-                         ("badrecords", lambda p: (p / "records.json").write_text("{not json")),
-                         ("badsnapshot", lambda p: next((p / "checkpoint").rglob("model.pt"))
-                          .write_text("garbage"))):
+                         ("badsnapshot", lambda p: (p / "checkpoint" / "agent.pkl").write_text("garbage"))):
         paths[name] = Path(shutil.copytree(agent, root / name))
         damage(paths[name])
     badplot = root / "badplot" / "perfect"
@@ -140,7 +123,6 @@ CASES = [
     (["collect", "montezuma", "--rooms", "1,1", "--out", "{tmp}/x.h5"], 2, "rooms '1,1'"),
     # unguarded JSON
     ([*AGENT, "--resume", "--out", "{norun}"], 2, "run.json: no such file"),
-    ([*AGENT, "--resume", "--out", "{badrecords}"], 2, "records.json: damaged or not"),
     (["plot", "{badplot}", "--out", "{tmp}/f"], 2, "records.json: damaged or not"),
     # resume that would do nothing
     (["run-agent", "--method", "perfect", "--steps", "100", "--resume", "--out", "{agents}/perfect"],
@@ -238,7 +220,7 @@ def test_force_keeps_the_old_agent_run_until_the_new_one_is_complete(
     out = tiny_agent(tmp_path / "agent")
     before = (out / "run.json").read_text()
 
-    def killed(self, total_steps: int, show_progress: bool = True) -> None:
+    def killed(self, total_steps: int, show_progress: bool = True, **checkpointing) -> None:
         raise KeyboardInterrupt
 
     with monkeypatch.context() as patch:

@@ -22,8 +22,6 @@ import contextlib
 import json
 import pickle
 import random
-import signal
-import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -43,7 +41,7 @@ from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
 from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
 from hypcli.options.train import N_ACTIONS, _jsonable, load_options, load_terminations, make_options
 from hypcli.progress import progress_bar
-from hypcli.provenance import atomic_path, provenance
+from hypcli.provenance import atomic_path, deferred_sigint, provenance
 from hypcli.runfolder import loading, read_json, replacing
 
 METHODS = ("perfect", "cnn", "standard", "divdis", "flat-dqn", "flat-ppo")
@@ -250,7 +248,8 @@ class HierarchicalAgent:
         and, between two decisions, when Ctrl-C arrives (then KeyboardInterrupt is raised).
         """
         due = self.step + every
-        with progress_bar(show_progress) as bar, interruptible(checkpoint is not None) as interrupted:
+        held = deferred_sigint() if checkpoint is not None else contextlib.nullcontext([False])
+        with progress_bar(show_progress) as bar, held as interrupted:
             task = bar.add_task(f"{self.config.method} t{self.config.task_seed}", total=total_steps,
                                 completed=self.step)
             while self.step < total_steps:
@@ -266,21 +265,6 @@ class HierarchicalAgent:
                     due = self.step + every
                     if interrupted[0]:
                         raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def interruptible(enabled: bool):
-    """Turn Ctrl-C into a flag the training loop reads between decisions, so a checkpoint is
-    never taken in the middle of an update."""
-    if not enabled or threading.current_thread() is not threading.main_thread():
-        yield [False]
-        return
-    received = [False]
-    previous = signal.signal(signal.SIGINT, lambda *_: received.__setitem__(0, True))
-    try:
-        yield received
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 CHECKPOINT = "agent.pkl"

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 import torch
 
-from hypcli.cli import main
 
 TINY = ["--arch", "small", "--epochs", "1", "--members", "2", "--quiet"]
+sys.path.insert(0, str(Path(__file__).parents[1]))
+from cli_in_process import hyp  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -25,18 +26,6 @@ def in_tmp_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
 
 
-def hyp(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture, *args: str
-        ) -> tuple[int, str, str]:
-    """Run `hyp ARGS` in this process; returns (exit code, stdout, stderr)."""
-    monkeypatch.setattr(sys, "argv", ["hyp", *map(str, args)])
-    monkeypatch.setenv("COLUMNS", "200")
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def one_line_error(result: tuple[int, str, str], *words: str) -> None:
