@@ -6,7 +6,7 @@
 name: doormultikey-demo
 runs: runs/minigrid-demo
 vars:
-  steps: 25000              # env steps per agent run, every method
+  steps: 60000              # env steps per agent run, every method
   preset: minigrid-demo     # classifier preset (hypcli/presets/)
 axes:
   seed: [0, 1]
