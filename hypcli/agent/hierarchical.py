@@ -107,10 +107,12 @@ class AgentConfig:
     """What `hyp run-agent` needs. `steps` is the budget in env steps (primitive actions), the
     pretraining of `options_dir` included; `learning` is how options learn ('intra' or
     'separate'), `mask` removes options whose hypothesis holds from the controller's choice,
-    `random_start` resets keys at random (`DoorMultiKeyEnv`). With `checkpoint`, the whole
-    agent is saved at the first episode end after every `checkpoint_every` env steps, on
-    Ctrl-C and at the end, so a killed run resumes (`resume`) to the records an uninterrupted
-    run would have written."""
+    `random_start` resets keys at random (`DoorMultiKeyEnv`). The option timeout is the
+    authors' 10: on tasks 3-9 (spec doormultikey-agent-settings, 60k steps) the perfect agent
+    passed 0.85 final mean reward on 3 tasks at 10 and on 1 at 50. With `checkpoint`, the
+    whole agent is saved at the first episode end after every `checkpoint_every` env steps,
+    on Ctrl-C and at the end, so a killed run resumes (`resume`) to the records an
+    uninterrupted run would have written."""
 
     method: str
     out: Path
@@ -118,7 +120,7 @@ class AgentConfig:
     task_seed: int = 3
     steps: int = 200_000
     seed: int = 0
-    timeout: int = 50
+    timeout: int = 10
     learning: str = "intra"
     mask: bool = True
     random_start: bool = False

@@ -32,3 +32,5 @@ stages:
       seed: 0
       task_seed: "{task}"
       steps: "{steps}"
+  - name: report
+    type: report
