@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -33,6 +32,7 @@ from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
 from hypcli.progress import progress_bar
 from hypcli.provenance import atomic_path, provenance
+from hypcli.runfolder import remove_stale_temps, replace_folder, temp_name
 
 N_ACTIONS = 7
 """MiniGrid's full action set: left, right, forward, pickup, drop, toggle, done."""
@@ -196,8 +196,8 @@ def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) ->
         evals = [evaluate_option(o, env, config.eval_episodes, config.eval_epsilon, rng) for o in options.options]
     names = [o.name for o in options.options]
     table = summarize(names, evals)
-    staging = out.with_name(f"{out.name}.tmp-staging")
-    shutil.rmtree(staging, ignore_errors=True)
+    remove_stale_temps(out)
+    staging = temp_name(out)
     save_options(options, staging / "options", env_steps=len(options) * config.steps)
     np.savez(staging / "evaluations.npz", option=np.repeat(np.arange(len(options)), config.eval_episodes),
              **{k: np.concatenate([e[k] for e in evals]) for k in evals[0]})
@@ -208,9 +208,7 @@ def run_train_options(config: TrainOptionsConfig, show_progress: bool = True) ->
     record = {"stage": "train-options", "method": method, "seed": config.seed,
               "config": _jsonable(asdict(config)), "summary": table, "provenance": provenance()}
     (staging / "run.json").write_text(json.dumps(record, indent=1))
-    if out.exists():
-        shutil.rmtree(out)
-    staging.rename(out)
+    replace_folder(staging, out)
     return out
 
 
