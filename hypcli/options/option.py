@@ -215,10 +215,6 @@ class Option:
     def name(self) -> str:
         return self.termination.name
 
-    @property
-    def timeout(self) -> int:
-        return self.option_set.timeout
-
     def execute(self, env: DoorMultiKeyEnv, state: np.ndarray, learn: bool, max_steps: int | None = None,
                 eval_epsilon: float = 0.0, rng: np.random.Generator | None = None) -> Execution:
         return self.option_set.execute(self.index, env, state, learn, max_steps, eval_epsilon, rng)
