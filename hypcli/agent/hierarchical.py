@@ -216,11 +216,12 @@ class HierarchicalAgent:
     def begin_episode(self) -> None:
         self.env.reset()
         self.state, self.episode = self.env.get_state(), [0.0, 0, 0]  # reward, length, decisions
+        self.obs = self.observation(self.state)
 
     def decide(self, total_steps: int) -> bool:
         """One controller decision and the skill it runs; True when it ended the episode."""
         env, rec = self.env, self.records
-        idx = int(self.controller.act(self.observation(self.state)))
+        idx = int(self.controller.act(self.obs))
         skill = self.skills[idx]
         ex = skill.execute(env, self.state, learn=True, max_steps=total_steps - self.step)
         self.step += ex.steps
@@ -232,7 +233,8 @@ class HierarchicalAgent:
             truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
             rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
                                      int(truth), ex.steps, self.step))
-        self.controller.observe(self.observation(ex.state), ex.task_reward, ex.task_terminated,
+        self.obs = self.observation(ex.state)  # what the controller sees at the next decision too
+        self.controller.observe(self.obs, ex.task_reward, ex.task_terminated,
                                 ex.task_truncated or self.step >= total_steps)
         self.state = ex.state
         if not (ex.task_terminated or ex.task_truncated):
