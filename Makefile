@@ -6,7 +6,7 @@ HYP := $(VENV)/bin/hyp
 STAMP := $(VENV)/.installed
 SCALE ?= demo
 
-.PHONY: install test demo minigrid montezuma-classifier montezuma-policy bench clean
+.PHONY: install test demo minigrid figure5 montezuma-classifier montezuma-policy bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ minigrid: $(STAMP)
 
 demo: $(STAMP)
 	$(HYP) sweep doormultikey-demo
+
+# Figure 5 on every test task 3-9, all six methods, 2 seeds (about 10 CPU-hours; resumable)
+figure5: $(STAMP)
+	$(HYP) sweep doormultikey-tasks
 
 montezuma-classifier: $(STAMP)
 	$(HYP) sweep montezuma-fig2-$(SCALE)
