@@ -55,17 +55,29 @@ class PPOConfig:
     """The paper's high-level PPO settings (lr is not given there; 2.5e-4 as for the options)."""
 
     lr: float = 2.5e-4
+    """Adam learning rate."""
     gamma: float = 0.9
+    """Discount factor of the controller, per decision."""
     lambd: float = 0.97
+    """GAE lambda."""
     entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
     update_interval: int = 100
+    """Decisions between PPO updates."""
     batch_size: int = 64
+    """Decisions per minibatch."""
     epochs: int = 10
+    """Passes over each update's decisions."""
     clip_eps: float = 0.2
+    """PPO clipping range of the probability ratio."""
     max_grad_norm: float = 1.0
+    """Gradients are clipped to this norm."""
     obs_clip_threshold: float = 5.0
+    """Normalised frames are clipped to +- this."""
     hidden: int = 128
+    """Units of the policy-value network's hidden layer."""
     standardize_advantages: bool = True
+    """Standardise the advantages of each minibatch."""
 
 
 def make_ppo(config: PPOConfig, n_choices: int, renderer: LayoutRenderer, obs_shape: tuple[int, ...]):
@@ -118,24 +130,46 @@ class AgentConfig:
     uninterrupted run would have written."""
 
     method: str
+    """divdis, standard, cnn, perfect, flat-dqn or flat-ppo."""
     out: Path
+    """Output folder."""
     classifiers: Path | None = None
+    """The classifier run whose members become options (divdis, standard, cnn)."""
     task_seed: int = 3
+    """The task (layout seed); use seeds the classifiers never saw (3-9)."""
     steps: int = 200_000
+    """Env steps in all, option pretraining (--options) included."""
     seed: int = 0
+    """Seed of networks, exploration and replay."""
     timeout: int = 10
+    """Option timeout T_o in steps."""
     learning: str = "intra"
+    """How options learn: intra (every option from every step, one shared replay) or separate
+    (each option from its own executions)."""
     mask: bool = True
+    """Hide options whose hypothesis holds from the controller."""
     random_start: bool = False
+    """Reset keys to random left-room cells, each carried w.p. 0.1 (the authors' resets)."""
     options_dir: Path | None = None
+    """Start the options from `hyp train-options` output (its options/ folder or the run); its env
+    steps count against --steps."""
     grid_size: int = 8
+    """Side of the DoorMultiKey grid."""
     max_episode_steps: int | None = None
+    """Episode step limit, the same for every method (default: the env's, 10 x size^2)."""
     checkpoint: bool = True
+    """Save the whole agent while it trains, so that a killed run resumes."""
     checkpoint_every: int = 10_000
+    """Save a checkpoint at the first episode end after every this many env steps (and on
+    Ctrl-C)."""
     resume: bool = False
+    """Continue the run in --out up to --steps."""
     force: bool = False
+    """Overwrite an existing output folder."""
     dqn: DQNConfig = field(default_factory=DQNConfig)
+    """The options' DQN settings."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    """The controller's PPO settings."""
 
 
 class Records:

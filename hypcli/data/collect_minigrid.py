@@ -27,13 +27,21 @@ class MiniGridCollectConfig:
     """Options of one `hyp collect minigrid` run."""
 
     seeds: list[int] = field(default_factory=lambda: [0])
+    """Task seeds (layouts): '0', '1,2' or '3-9'."""
     out: Path = Path("datasets/doormultikey-labeled.h5")
+    """Output HDF5 file."""
     unlabeled: bool = False
+    """Mark the file as unlabeled: its true labels are kept for evaluation only."""
     random_placements: int = 500
+    """Random agent/key/door placements per seed, beyond the systematic states."""
     rng_seed: int = 0
+    """Seed of the random placements."""
     size: int = 8
+    """Side of the DoorMultiKey grid."""
     tile_size: int = 10
+    """Pixels per grid cell of the rendered frames."""
     force: bool = False
+    """Overwrite an existing output file."""
 
 
 def _state(agent: tuple[int, int], direction: int, carrying: int, door: int,

@@ -40,15 +40,27 @@ CLIMB_UP_DOWN = (UP,) * 4 + (DOWN,) * 6  # after a descent: a little way up the 
 class MontezumaCollectConfig:
     """Options of one `hyp collect montezuma` run."""
 
-    rooms: list[int] | None = None  # None: every ladder room (labeled) or every room (unlabeled)
+    rooms: list[int] | None = None
+    """Rooms: '1', '1,0,4' or '3-9'.
+
+    None: every ladder room (labeled) or every room (unlabeled)."""
     out: Path = Path("datasets/montezuma-labeled.h5")
+    """Output HDF5 file."""
     unlabeled: bool = False
+    """Mark the file as unlabeled (labels kept for evaluation only); rooms without ladders are
+    allowed."""
     seed: int = 0
-    offset: int = 14  # placements at x offsets -offset..+offset around each base and top
-    placement_steps: int = 6  # random steps recorded after each placement
-    explore_episodes: int = 16  # random walks per room
-    explore_steps: int = 40  # steps per random walk
+    """Seed of the placements and random walks."""
+    offset: int = 14
+    """Placements at x offsets -OFFSET..+OFFSET around each ladder base and top."""
+    placement_steps: int = 6
+    """Random steps recorded after each placement."""
+    explore_episodes: int = 16
+    """Random walks per room."""
+    explore_steps: int = 40
+    """Steps per random walk."""
     force: bool = False
+    """Overwrite an existing output file."""
 
 
 def resolve_rooms(rooms: list[int] | None, unlabeled: bool) -> list[int]:

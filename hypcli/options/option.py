@@ -57,20 +57,36 @@ class DQNConfig:
     """
 
     lr: float = 2.5e-4
+    """Adam learning rate."""
     gamma: float = 0.9
+    """Discount factor."""
     batch_size: int = 32
+    """Transitions per DQN update."""
     update_interval: int = 4
+    """Env steps between DQN updates."""
     target_update_interval: int = 200
+    """DQN target sync interval, a multiple of the update interval 4 (paper: 10; 8 and 40 measured
+    unstable)."""
     replay_size: int = 100_000
+    """Transitions the replay buffer holds."""
     replay_start_size: int = 1_000
+    """Transitions before DQN updates start."""
     epsilon_start: float = 1.0
+    """Epsilon of epsilon-greedy at the first step."""
     epsilon_end: float = 0.01
+    """Epsilon of epsilon-greedy after the decay."""
     epsilon_decay_steps: int = 8_000
+    """Epsilon 1 -> 0.01 over this many steps."""
     hidden: int = 128
     """Units of the Q-network's hidden layer (DoorMultiKey 128; Montezuma takes its scale's)."""
     count_bonus: float = 0.0
+    """Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4)."""
     count_over: str = "pose"
+    """What the count bonus and the frontier explorer count: pose (cell, direction, carried key,
+    door) or frame (the whole state)."""
     exploration: str = "frontier"
+    """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
+    action of a counted state) or uniform."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:

@@ -65,19 +65,35 @@ class TrainOptionsConfig:
     """What `hyp train-options` needs. `classifiers=None` trains ground-truth (`perfect`) options."""
 
     out: Path
+    """Output folder."""
     classifiers: Path | None = None
+    """A classifier run (`hyp train-classifiers`); omit for ground-truth (perfect) options."""
     task_seed: int = 3
+    """The task (layout seed) to train in."""
     steps: int = 20_000
+    """Env steps of training per option."""
     seed: int = 0
+    """Seed of networks, exploration and replay."""
     timeout: int = 50
+    """Option timeout T_o in steps."""
     eval_episodes: int = 100
+    """Evaluation executions per option."""
     eval_epsilon: float = 0.05
+    """Epsilon of the evaluation executions."""
     chain_starts: float = 0.5
+    """Fraction of training executions that start where an option of another subgoal fired (the
+    rest start at the task's start state)."""
     learning: str = "intra"
+    """How options learn: intra (every option from every step, one shared replay) or separate
+    (each option from its own executions)."""
     subgoals: tuple[str, ...] | None = None
+    """Comma-separated subset of subgoals."""
     grid_size: int = 8
+    """Side of the DoorMultiKey grid."""
     dqn: DQNConfig = field(default_factory=DQNConfig)
+    """The options' DQN settings."""
     force: bool = False
+    """Overwrite an existing output folder."""
 
 
 ROUND_STEPS = 1000
