@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import math
 import sys
 from collections import Counter
 from pathlib import Path
@@ -13,8 +12,14 @@ import typer
 from rich.console import Console
 
 from hypcli import __version__
+from hypcli.agent.hierarchical import AgentConfig
+from hypcli.classifiers.config import ClassifierConfig
+from hypcli.data.collect_minigrid import MiniGridCollectConfig
+from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
+from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.runfolder import claim_output
+from hypcli.settings import FiniteFloat, given, option
 
 app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
@@ -53,33 +58,14 @@ def parse_seeds(text: str, what: str = "seeds") -> list[int]:
     return seeds
 
 
-class FiniteFloat:
-    """Parser of a float option that refuses nan and inf (they would train on NaN losses) and,
-    with bounds, values outside [lo, hi]."""
-
-    def __init__(self, lo: float | None = None, hi: float | None = None) -> None:
-        self.lo, self.hi = lo, hi
-
-    def __call__(self, text: Any) -> float:
-        try:
-            number = float(text)
-        except (TypeError, ValueError):
-            raise typer.BadParameter(f"{text!r} is not a number") from None
-        if not math.isfinite(number):
-            raise typer.BadParameter(f"{text} is not a finite number")
-        if (self.lo is not None and number < self.lo) or (self.hi is not None and number > self.hi):
-            raise typer.BadParameter(f"{text} is not in the range {self.lo}<=x<={self.hi}")
-        return number
-
-
 def seed_option(help: str) -> Any:
-    """A seed option: a non-negative integer no larger than MAX_SEED."""
+    """A seed option that is no config field: a non-negative integer no larger than MAX_SEED."""
     return typer.Option(min=0, max=MAX_SEED, help=help)
 
 
-def float_option(help: str, lo: float | None = None, hi: float | None = None) -> Any:
-    """A float option checked by FiniteFloat."""
-    return typer.Option(parser=FiniteFloat(lo, hi), help=help)
+def float_option(help: str) -> Any:
+    """A float option that is no config field, checked by FiniteFloat."""
+    return typer.Option(parser=FiniteFloat(), help=help)
 
 
 def _version(value: bool) -> None:
@@ -96,19 +82,16 @@ def root(version: Annotated[Optional[bool], typer.Option(
 
 @collect_app.command("minigrid")
 def collect_minigrid_cmd(
-    seeds: Annotated[str, typer.Option(help="Task seeds (layouts): '0', '1,2' or '3-9'.")] = "0",
-    out_path: Annotated[Path, typer.Option("--out", help="Output HDF5 file.")] =
-        Path("datasets/doormultikey-labeled.h5"),
-    unlabeled: Annotated[bool, typer.Option(
-        "--unlabeled", help="Mark the file as unlabeled: its true labels are kept for evaluation only.")] = False,
-    random_placements: Annotated[int, typer.Option(
-        min=0, help="Random agent/key/door placements per seed, beyond the systematic states.")] = 500,
-    rng_seed: Annotated[int, seed_option("Seed of the random placements.")] = 0,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
+    seeds: str = option(MiniGridCollectConfig, "seeds"),
+    out_path: Path = option(MiniGridCollectConfig, "out", "--out"),
+    unlabeled: bool = option(MiniGridCollectConfig, "unlabeled", "--unlabeled"),
+    random_placements: int = option(MiniGridCollectConfig, "random_placements", lo=0),
+    rng_seed: int = option(MiniGridCollectConfig, "rng_seed", lo=0, hi=MAX_SEED),
+    force: bool = option(MiniGridCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Collect DoorMultiKey states with all five subgoal labels."""
-    from hypcli.data.collect_minigrid import MiniGridCollectConfig, collect_minigrid
+    from hypcli.data.collect_minigrid import collect_minigrid
     from hypcli.data.inspect import describe
     from hypcli.data.schema import open_dataset
 
@@ -143,28 +126,22 @@ def inspect_cmd(
 
 @collect_app.command("montezuma")
 def collect_montezuma_cmd(
-    rooms: Annotated[Optional[str], typer.Option(
-        help="Rooms: '1', '1,0,4' or '3-9'. Default: every ladder room (labeled), every room "
-             "0-23 (--unlabeled).")] = None,
-    out_path: Annotated[Path, typer.Option("--out", help="Output HDF5 file.")] =
-        Path("datasets/montezuma-labeled.h5"),
-    unlabeled: Annotated[bool, typer.Option(
-        "--unlabeled", help="Mark the file as unlabeled (labels kept for evaluation only); "
-                            "rooms without ladders are allowed.")] = False,
-    seed: Annotated[int, seed_option("Seed of the placements and random walks.")] = 0,
-    offset: Annotated[int, typer.Option(
-        min=0, help="Placements at x offsets -OFFSET..+OFFSET around each ladder base and top.")] = 14,
-    placement_steps: Annotated[int, typer.Option(
-        min=0, help="Random steps recorded after each placement.")] = 6,
-    explore_episodes: Annotated[int, typer.Option(min=0, help="Random walks per room.")] = 16,
-    explore_steps: Annotated[int, typer.Option(min=0, help="Steps per random walk.")] = 40,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output file.")] = False,
+    rooms: Optional[str] = option(MontezumaCollectConfig, "rooms", omitted=(
+        "every ladder room (labeled), every room 0-23 (--unlabeled)")),
+    out_path: Path = option(MontezumaCollectConfig, "out", "--out"),
+    unlabeled: bool = option(MontezumaCollectConfig, "unlabeled", "--unlabeled"),
+    seed: int = option(MontezumaCollectConfig, "seed", lo=0, hi=MAX_SEED),
+    offset: int = option(MontezumaCollectConfig, "offset", lo=0),
+    placement_steps: int = option(MontezumaCollectConfig, "placement_steps", lo=0),
+    explore_episodes: int = option(MontezumaCollectConfig, "explore_episodes", lo=0),
+    explore_steps: int = option(MontezumaCollectConfig, "explore_steps", lo=0),
+    force: bool = option(MontezumaCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Collect Montezuma's Revenge states labeled for ClimbDownLadder (from the game's RAM)."""
     from rich.table import Table
 
-    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
+    from hypcli.data.collect_montezuma import collect_montezuma
     from hypcli.data.inspect import describe
     from hypcli.data.schema import open_dataset
 
@@ -189,38 +166,33 @@ def collect_montezuma_cmd(
     out.print(f"wrote {result.path} ({len(ds)} states)")
 
 
+PRESET = "the preset's"
+"""What a train-classifiers setting left out takes (a resumed run: the run's)."""
+
+
 @app.command("train-classifiers")
 def train_classifiers_cmd(
     labeled: Annotated[Optional[list[Path]], typer.Option(
         help="Labeled dataset(s) from `hyp collect` (repeat the option for several).")] = None,
     unlabeled: Annotated[Optional[list[Path]], typer.Option(
         help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
-    subgoal: Annotated[Optional[str], typer.Option(
-        help="A subgoal, a comma-separated list, or 'all'. (default: all)")] = None,
-    method: Annotated[Optional[str], typer.Option(
-        help="cnn, standard, divdis or dbat. (default: divdis)")] = None,
-    seed: Annotated[Optional[int], seed_option("Seed of init and batches. (default: 0)")] = None,
+    subgoal: Optional[str] = option(ClassifierConfig, "subgoals", "--subgoal", omitted="all"),
+    method: Optional[str] = option(ClassifierConfig, "method", omitted="divdis"),
+    seed: Optional[int] = option(ClassifierConfig, "seed", lo=0, hi=MAX_SEED, omitted="0"),
     out_path: Annotated[Optional[Path], typer.Option(
         "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
-    preset: Annotated[Optional[str], typer.Option(
-        help="Packaged preset name (minigrid, minigrid-demo, montezuma) or a YAML file. "
-             "(default: the data's domain)")] = None,
-    arch: Annotated[Optional[str], typer.Option(help="nature (the paper's) or small.")] = None,
-    members: Annotated[Optional[int], typer.Option(help="Members per subgoal (k).")] = None,
-    lr: Annotated[Optional[float], float_option("Adam learning rate.")] = None,
-    diversity_weight: Annotated[Optional[float], float_option(
-        "Weight of the DivDis (or D-BAT) diversity term.")] = None,
-    marginal_weight: Annotated[Optional[float], float_option(
-        "Weight of DivDis's marginal regulariser, KL(member's mean prediction || label "
-             "frequencies) on unlabeled data. (default: 0, as the paper)")] = None,
-    l2: Annotated[Optional[float], float_option("L2 regularisation (Adam weight_decay).")] = None,
-    batch_size: Annotated[Optional[int], typer.Option(help="Labeled samples per step.")] = None,
-    unlabeled_batch_size: Annotated[Optional[int], typer.Option(
-        help="Unlabeled samples per step.")] = None,
-    epochs: Annotated[Optional[int], typer.Option(
-        help="Passes over the labeled data (dbat: per member).")] = None,
-    class_weights: Annotated[Optional[str], typer.Option(help="balanced or none.")] = None,
-    threads: Annotated[Optional[int], typer.Option(help="torch threads. (default: torch's)")] = None,
+    preset: Optional[str] = option(ClassifierConfig, "preset", omitted="the data's domain"),
+    arch: Optional[str] = option(ClassifierConfig, "arch", omitted=PRESET),
+    members: Optional[int] = option(ClassifierConfig, "members", omitted=PRESET),
+    lr: Optional[float] = option(ClassifierConfig, "lr", omitted=PRESET),
+    diversity_weight: Optional[float] = option(ClassifierConfig, "diversity_weight", omitted=PRESET),
+    marginal_weight: Optional[float] = option(ClassifierConfig, "marginal_weight", omitted=PRESET),
+    l2: Optional[float] = option(ClassifierConfig, "l2", omitted=PRESET),
+    batch_size: Optional[int] = option(ClassifierConfig, "batch_size", omitted=PRESET),
+    unlabeled_batch_size: Optional[int] = option(ClassifierConfig, "unlabeled_batch_size", omitted=PRESET),
+    epochs: Optional[int] = option(ClassifierConfig, "epochs", omitted=PRESET),
+    class_weights: Optional[str] = option(ClassifierConfig, "class_weights", omitted=PRESET),
+    threads: Optional[int] = option(ClassifierConfig, "threads", omitted="torch's"),
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue the run in --out from its last epoch checkpoint.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing run in --out.")] = False,
@@ -231,13 +203,14 @@ def train_classifiers_cmd(
     """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
     from hypcli.classifiers.commands import train_command
 
-    overrides = dict(arch=arch, members=members, lr=lr, diversity_weight=diversity_weight,
-                     marginal_weight=marginal_weight, l2=l2,
-                     batch_size=batch_size, unlabeled_batch_size=unlabeled_batch_size,
-                     epochs=epochs, class_weights=class_weights, threads=threads)
+    settings = given(ClassifierConfig, method=method, seed=seed, preset=preset, arch=arch,
+                     members=members, lr=lr, diversity_weight=diversity_weight,
+                     marginal_weight=marginal_weight, l2=l2, batch_size=batch_size,
+                     unlabeled_batch_size=unlabeled_batch_size, epochs=epochs,
+                     class_weights=class_weights, threads=threads)
     train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,
-                  method=method, seed=seed, out=out_path, preset=preset, overrides=overrides,
-                  resume=resume, force=force, quiet=quiet, print_config=print_config, console=out)
+                  out=out_path, settings=settings, resume=resume, force=force, quiet=quiet,
+                  print_config=print_config, console=out)
 
 
 @app.command("eval-classifiers")
@@ -278,82 +251,38 @@ def saliency_cmd(
         run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
 
 
-# DQN options shared by train-options and run-agent (the defaults stay with each command)
-EpsilonDecaySteps = Annotated[int, typer.Option(min=1, help="Epsilon 1 -> 0.01 over this many steps.")]
-ReplayStartSize = Annotated[int, typer.Option(min=1, help="Transitions before DQN updates start.")]
-TargetUpdateInterval = Annotated[int, typer.Option(
-    min=1, help="DQN target sync interval, a multiple of the update interval 4 (paper: 10; "
-                "8 and 40 measured unstable).")]
-Learning = Annotated[str, typer.Option(
-    help="How options learn: intra (every option from every step, one shared replay) or "
-         "separate (each option from its own executions).")]
-CountBonus = Annotated[float, float_option(
-    "Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4).", 0.0)]
-Exploration = Annotated[str, typer.Option(
-    help="The random branch of the options' epsilon-greedy: frontier (walk to the nearest "
-         "untried action of a counted state) or uniform.")]
-CountOver = Annotated[str, typer.Option(
-    help="What the count bonus and the frontier explorer count: pose (cell, direction, carried "
-         "key, door) or frame (the whole state).")]
-
-
-def default(config: type, name: str):
-    """A config dataclass field's default, so the CLI does not write it a second time."""
-    import dataclasses
-
-    field = config.__dataclass_fields__[name]
-    return field.default_factory() if field.default is dataclasses.MISSING else field.default
-
-
-def dqn_default(name: str):
-    from hypcli.options import DQNConfig
-
-    return default(DQNConfig, name)
-
-
-def options_default(name: str):
-    from hypcli.options import TrainOptionsConfig
-
-    return default(TrainOptionsConfig, name)
-
-
-def agent_default(name: str):
-    from hypcli.agent.hierarchical import AgentConfig
-
-    return default(AgentConfig, name)
+def dqn_option(name: str, **bounds: Any) -> Any:
+    """A DQN setting of train-options and run-agent."""
+    return option(DQNConfig, name, **bounds)
 
 
 @app.command("train-options")
 def train_options_cmd(
-    out_path: Annotated[Path, typer.Option("--out", help="Output folder.")],
-    classifiers: Annotated[Optional[Path], typer.Option(
-        help="A classifier run (`hyp train-classifiers`); omit for ground-truth (perfect) options.")] = None,
-    task_seed: Annotated[int, seed_option("The task (layout seed) to train in.")] = options_default("task_seed"),
-    steps: Annotated[int, typer.Option(min=1, help="Env steps of training per option.")] = options_default("steps"),
-    seed: Annotated[int, seed_option("Seed of networks, exploration and replay.")] = options_default("seed"),
-    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = options_default("timeout"),
-    eval_episodes: Annotated[int, typer.Option(
-        min=1, help="Evaluation executions per option.")] = options_default("eval_episodes"),
-    chain_starts: Annotated[float, float_option(
-        "Fraction of training executions that start where an option of another subgoal fired "
-        "(the rest start at the task's start state).", 0.0, 1.0)] = options_default("chain_starts"),
-    subgoals: Annotated[Optional[str], typer.Option(help="Comma-separated subset of subgoals.")] = None,
-    learning: Learning = options_default("learning"),
-    count_bonus: CountBonus = dqn_default("count_bonus"),
-    exploration: Exploration = dqn_default("exploration"),
-    count_over: CountOver = dqn_default("count_over"),
-    epsilon_decay_steps: EpsilonDecaySteps = dqn_default("epsilon_decay_steps"),
-    replay_start_size: ReplayStartSize = dqn_default("replay_start_size"),
-    target_update_interval: TargetUpdateInterval = dqn_default("target_update_interval"),
+    out_path: Path = option(TrainOptionsConfig, "out", "--out"),
+    classifiers: Optional[Path] = option(TrainOptionsConfig, "classifiers"),
+    task_seed: int = option(TrainOptionsConfig, "task_seed", lo=0, hi=MAX_SEED),
+    steps: int = option(TrainOptionsConfig, "steps", lo=1),
+    seed: int = option(TrainOptionsConfig, "seed", lo=0, hi=MAX_SEED),
+    timeout: int = option(TrainOptionsConfig, "timeout", lo=1),
+    eval_episodes: int = option(TrainOptionsConfig, "eval_episodes", lo=1),
+    chain_starts: float = option(TrainOptionsConfig, "chain_starts", lo=0.0, hi=1.0),
+    subgoals: Optional[str] = option(TrainOptionsConfig, "subgoals"),
+    learning: str = option(TrainOptionsConfig, "learning"),
+    count_bonus: float = dqn_option("count_bonus", lo=0.0),
+    exploration: str = dqn_option("exploration"),
+    count_over: str = dqn_option("count_over"),
+    epsilon_decay_steps: int = dqn_option("epsilon_decay_steps", lo=1),
+    replay_start_size: int = dqn_option("replay_start_size", lo=1),
+    target_update_interval: int = dqn_option("target_update_interval", lo=1),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
+    force: bool = option(TrainOptionsConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Train one DQN option per hypothesis of a classifier run in one task, and evaluate them."""
     import torch
     from rich.table import Table
 
-    from hypcli.options import DQNConfig, TrainOptionsConfig, run_train_options
+    from hypcli.options import run_train_options
 
     torch.set_num_threads(threads)
     names = tuple(s.strip() for s in subgoals.split(",")) if subgoals else None
@@ -380,41 +309,28 @@ def train_options_cmd(
 
 @app.command("run-agent")
 def run_agent_cmd(
-    method: Annotated[str, typer.Option(
-        help="divdis, standard, cnn, perfect, flat-dqn or flat-ppo.")],
-    out_path: Annotated[Path, typer.Option("--out", help="Output folder.")],
-    classifiers: Annotated[Optional[Path], typer.Option(
-        help="The classifier run whose members become options (divdis, standard, cnn).")] = None,
-    task_seed: Annotated[int, seed_option("The task (layout seed); use seeds the classifiers "
-                                          "never saw (3-9).")] = agent_default("task_seed"),
-    steps: Annotated[int, typer.Option(
-        min=1, help="Env steps in all, option pretraining (--options) included.")] = agent_default("steps"),
-    seed: Annotated[int, seed_option("Seed of networks, exploration and replay.")] = agent_default("seed"),
-    timeout: Annotated[int, typer.Option(min=1, help="Option timeout T_o in steps.")] = agent_default("timeout"),
-    learning: Learning = agent_default("learning"),
-    mask: Annotated[bool, typer.Option(
-        "--mask/--no-mask", help="Hide options whose hypothesis holds from the controller.")] = agent_default("mask"),
-    random_start: Annotated[bool, typer.Option(
-        "--random-start/--no-random-start",
-        help="Reset keys to random left-room cells, each carried w.p. 0.1 (the authors' resets).")
-        ] = agent_default("random_start"),
-    options: Annotated[Optional[Path], typer.Option(
-        help="Start the options from `hyp train-options` output (its options/ folder or the run); "
-             "its env steps count against --steps.")] = None,
-    max_episode_steps: Annotated[Optional[int], typer.Option(
-        min=1, help="Episode step limit, the same for every method (default: the env's, 10 x size^2).")] = None,
-    count_bonus: CountBonus = dqn_default("count_bonus"),
-    exploration: Exploration = dqn_default("exploration"),
-    count_over: CountOver = dqn_default("count_over"),
-    epsilon_decay_steps: EpsilonDecaySteps = dqn_default("epsilon_decay_steps"),
-    replay_start_size: ReplayStartSize = dqn_default("replay_start_size"),
-    target_update_interval: TargetUpdateInterval = dqn_default("target_update_interval"),
+    method: str = option(AgentConfig, "method"),
+    out_path: Path = option(AgentConfig, "out", "--out"),
+    classifiers: Optional[Path] = option(AgentConfig, "classifiers"),
+    task_seed: int = option(AgentConfig, "task_seed", lo=0, hi=MAX_SEED),
+    steps: int = option(AgentConfig, "steps", lo=1),
+    seed: int = option(AgentConfig, "seed", lo=0, hi=MAX_SEED),
+    timeout: int = option(AgentConfig, "timeout", lo=1),
+    learning: str = option(AgentConfig, "learning"),
+    mask: bool = option(AgentConfig, "mask", "--mask/--no-mask"),
+    random_start: bool = option(AgentConfig, "random_start", "--random-start/--no-random-start"),
+    options: Optional[Path] = option(AgentConfig, "options_dir", "--options"),
+    max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps", lo=1),
+    count_bonus: float = dqn_option("count_bonus", lo=0.0),
+    exploration: str = dqn_option("exploration"),
+    count_over: str = dqn_option("count_over"),
+    epsilon_decay_steps: int = dqn_option("epsilon_decay_steps", lo=1),
+    replay_start_size: int = dqn_option("replay_start_size", lo=1),
+    target_update_interval: int = dqn_option("target_update_interval", lo=1),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    checkpoint_every: Annotated[int, typer.Option(
-        min=1, help="Save a checkpoint at the first episode end after every this many env steps "
-                    "(and on Ctrl-C).")] = agent_default("checkpoint_every"),
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in --out up to --steps.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing output folder.")] = False,
+    checkpoint_every: int = option(AgentConfig, "checkpoint_every", lo=1),
+    resume: bool = option(AgentConfig, "resume", "--resume"),
+    force: bool = option(AgentConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Train the hierarchical agent (PPO over options) or a flat baseline on one task."""
@@ -422,8 +338,7 @@ def run_agent_cmd(
 
     import torch
 
-    from hypcli.agent import AgentConfig, run_agent
-    from hypcli.options import DQNConfig
+    from hypcli.agent import run_agent
 
     torch.set_num_threads(threads)
     if options is not None and (options / "options" / "options.json").is_file():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,7 @@ from rich.table import Table
 from hypcli.classifiers.config import METHODS, PRESET_KEYS, ClassifierConfig, resolve_config
 from hypcli.classifiers.run import DATA_FILE, ClassifierRun, read_config, read_run_record
 from hypcli.errors import HypError
+from hypcli.settings import default
 from hypcli.runfolder import claim_output
 
 
@@ -31,30 +33,28 @@ def _recorded_paths(out: Path, used_as: str) -> list[Path]:
 
 
 def train_command(*, labeled: list[Path], unlabeled: list[Path], subgoal: str | None,
-                  method: str | None, seed: int | None, out: Path | None, preset: str | None,
-                  overrides: dict[str, Any], resume: bool, force: bool, quiet: bool,
-                  print_config: bool, console: Console) -> ClassifierRun | None:
+                  out: Path | None, settings: dict[str, Any], resume: bool, force: bool,
+                  quiet: bool, print_config: bool, console: Console) -> ClassifierRun | None:
     """Resolve the config, open the data, train; returns the finished run (None for
-    --print-config). The run folder is checked and locked before any data is read."""
+    --print-config). `settings` are the ClassifierConfig fields given on the command line.
+    The run folder is checked and locked before any data is read."""
     from hypcli.classifiers.train import load_training_data, train_classifiers
 
-    _check_method(method)
+    _check_method(settings.get("method"))
     if resume and out is None:
         raise HypError("--resume needs --out, the run folder to continue")
     if not resume:
-        method = method or "divdis"
-        seed = 0 if seed is None else seed
-    out = out or Path("runs/classifiers") / f"{method}-s{seed}"
+        settings = {"method": default(ClassifierConfig, "method"),
+                    "seed": default(ClassifierConfig, "seed"), **settings}
+        out = out or Path("runs/classifiers") / f"{settings['method']}-s{settings['seed']}"
+    assert out is not None
     with contextlib.ExitStack() as claim:
         if not print_config:
             claim.enter_context(claim_output(out, folder=True))
         if resume:
             read_run_record(out)
             recorded = read_config(out)
-            wanted_dict = recorded.to_dict()
-            given = {"method": method, "seed": seed, "preset": preset, **overrides}
-            wanted_dict.update({k: v for k, v in given.items() if v is not None})
-            wanted = ClassifierConfig.from_dict(wanted_dict)
+            config = replace(recorded, **settings)
             if subgoal is not None and subgoal != "all" and \
                     tuple(s.strip() for s in subgoal.split(",")) != recorded.subgoals:
                 raise HypError(f"--resume: --subgoal {subgoal} differs from the run's "
@@ -63,14 +63,13 @@ def train_command(*, labeled: list[Path], unlabeled: list[Path], subgoal: str | 
             unlabeled = unlabeled or _recorded_paths(out, "unlabeled")
             domain, data = load_training_data(labeled, unlabeled, ",".join(recorded.subgoals),
                                               recorded.method)
-            config = wanted
         else:
-            assert method is not None and seed is not None
-            domain, data = load_training_data(labeled, unlabeled, subgoal or "all", method)
-            config = resolve_config(domain, preset, method=method, seed=seed, **overrides)
+            domain, data = load_training_data(labeled, unlabeled, subgoal or "all", settings["method"])
+            preset = settings.pop("preset", None)
+            config = resolve_config(domain, preset, **settings)
             config.subgoals = data.subgoals
             if unlabeled and not config.uses_unlabeled:
-                console.print(f"note: method {method} does not use unlabeled data; "
+                console.print(f"note: method {config.method} does not use unlabeled data; "
                               f"ignoring {len(unlabeled)} --unlabeled file(s)")
         if print_config:
             console.print(preset_yaml(config), highlight=False, markup=False, soft_wrap=True)

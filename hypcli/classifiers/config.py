@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -12,6 +12,7 @@ import yaml
 
 from hypcli.classifiers.model import ARCHS
 from hypcli.errors import HypError
+from hypcli.settings import build, given
 
 METHODS = ("cnn", "standard", "divdis", "dbat")
 """cnn: one classifier; standard: k members diverse only by initialisation; divdis: k members
@@ -25,21 +26,40 @@ class ClassifierConfig:
     """Everything that decides a classifier run; stored resolved in the run's config.yaml."""
 
     domain: str
+    """The data's domain, minigrid or montezuma; a preset names the one it is for."""
     method: str = "divdis"
+    """cnn, standard, divdis or dbat."""
     subgoals: tuple[str, ...] = ()
+    """The subgoals trained: a subgoal, a comma-separated list, or 'all'."""
     seed: int = 0
+    """Seed of init and batches."""
     arch: str = "nature"
+    """The network: minigrid (the authors'), nature (Nature-DQN-like), small or cells-max.
+
+    See `hypcli.classifiers.model.ARCHS`."""
     members: int = 3
+    """Members per subgoal (k); cnn always trains 1."""
     lr: float = 2e-4
+    """Adam learning rate."""
     diversity_weight: float = 1e-4
+    """Weight of the DivDis (or D-BAT) diversity term."""
     marginal_weight: float = 0.0
+    """Weight of DivDis's marginal regulariser, KL(member's mean prediction || label
+    frequencies) on unlabeled data; the paper has none."""
     l2: float = 1e-4
+    """L2 regularisation (Adam weight_decay)."""
     batch_size: int = 64
+    """Labeled samples per step."""
     unlabeled_batch_size: int = 64
+    """Unlabeled samples per step (divdis, dbat)."""
     epochs: int = 30
+    """Passes over the labeled data (dbat: per member)."""
     class_weights: str = "balanced"
+    """balanced (positives and negatives weigh the same) or none."""
     threads: int | None = None
+    """torch threads; None leaves torch's."""
     preset: str = ""
+    """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
 
     @property
     def k(self) -> int:
@@ -56,14 +76,9 @@ class ClassifierConfig:
         return record
 
     @classmethod
-    def from_dict(cls, record: dict[str, Any]) -> ClassifierConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(record) - known)
-        if unknown:
-            raise HypError(f"unknown config keys: {', '.join(unknown)}")
-        config = cls(**record)
-        config.subgoals = tuple(config.subgoals)
-        return config
+    def from_dict(cls, record: Any, what: str = "config") -> ClassifierConfig:
+        """A stored config (a run's config.yaml, a sweep cell's), every key a field."""
+        return build(cls, record, what)
 
     def validate(self) -> ClassifierConfig:
         """Check every field; raises HypError naming the first bad one."""
@@ -95,9 +110,11 @@ class ClassifierConfig:
         return self
 
 
-PRESET_KEYS = ("domain", "arch", "members", "lr", "diversity_weight", "marginal_weight", "l2", "batch_size",
-               "unlabeled_batch_size", "epochs", "class_weights")
-"""What a preset file may set; method, subgoals and seed come from the command line."""
+COMMAND_LINE_ONLY = ("method", "subgoals", "seed", "threads", "preset")
+"""The fields a preset may not set: they come from the command line (or the sweep cell)."""
+
+PRESET_KEYS = tuple(f.name for f in fields(ClassifierConfig) if f.name not in COMMAND_LINE_ONLY)
+"""What a preset file may set."""
 
 
 def preset_names() -> list[str]:
@@ -120,19 +137,22 @@ def preset_text(name: str) -> str:
     return resource.read_text()
 
 
-def load_preset(name: str) -> dict[str, Any]:
-    """A preset's settings, checked for unknown keys."""
+def load_preset(name: str, domain: str | None = None) -> ClassifierConfig:
+    """A preset as a config (fields it does not set keep their defaults), refusing unknown
+    keys, ill-typed values and, with `domain`, a preset for another domain."""
     try:
         values = yaml.safe_load(preset_text(name)) or {}
     except yaml.YAMLError as exc:
         raise HypError(f"preset {name}: not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(values, dict):
         raise HypError(f"preset {name}: expected a mapping of settings")
-    unknown = sorted(set(values) - set(PRESET_KEYS))
-    if unknown:
-        raise HypError(f"preset {name}: unknown keys {', '.join(unknown)} "
-                       f"(known: {', '.join(PRESET_KEYS)})")
-    return values
+    values = {"domain": domain, **values}
+    if values["domain"] is None:
+        raise HypError(f"preset {name}: no domain (add domain: minigrid or domain: montezuma)")
+    config = build(ClassifierConfig, values, f"preset {name}", allowed=PRESET_KEYS, preset=name)
+    if domain is not None and config.domain != domain:
+        raise HypError(f"preset {name} is for domain '{config.domain}' but the data is {domain}")
+    return config
 
 
 def resolve_config(domain: str, preset: str | None = None, **overrides: Any) -> ClassifierConfig:
@@ -140,14 +160,6 @@ def resolve_config(domain: str, preset: str | None = None, **overrides: Any) -> 
 
     A preset that names another domain than the data is an error.
     """
-    name = preset or domain
-    values = load_preset(name)
-    preset_domain = values.pop("domain", domain)
-    if preset_domain != domain:
-        raise HypError(f"preset {name} is for domain '{preset_domain}' but the data is {domain}")
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    values["domain"] = domain
-    values["preset"] = name
-    if "subgoals" in values:
-        values["subgoals"] = tuple(values["subgoals"])
-    return ClassifierConfig.from_dict(values).validate()
+    config = replace(load_preset(preset or domain, domain), **given(ClassifierConfig, **overrides))
+    config.subgoals = tuple(config.subgoals)
+    return config.validate()

@@ -83,9 +83,7 @@ def read_config(folder: Path) -> ClassifierConfig:
         record = yaml.safe_load((folder / CONFIG_FILE).read_text())
     except (OSError, yaml.YAMLError):
         raise HypError(f"{folder}: missing or unreadable {CONFIG_FILE}") from None
-    if not isinstance(record, dict):
-        raise HypError(f"{folder / CONFIG_FILE}: expected a mapping")
-    return ClassifierConfig.from_dict(record).validate()
+    return ClassifierConfig.from_dict(record, str(folder / CONFIG_FILE)).validate()
 
 
 def member_names(subgoals: tuple[str, ...], k: int) -> list[str]:

@@ -162,7 +162,7 @@ def _build_train_classifiers(params: dict[str, Any], folder: Path) -> dict[str, 
         raise HypError("train-classifiers: 'labeled' (a dataset or a list of them) is required")
     if preset is None and domain is None:
         raise HypError("train-classifiers: give a 'preset' (e.g. minigrid-demo) or a 'domain'")
-    domain = domain or load_preset(preset).get("domain")
+    domain = domain or load_preset(preset).domain
     allowed = {"method", "seed", "threads", *PRESET_KEYS} - {"domain"}
     unknown = sorted(set(params) - allowed)
     if unknown:

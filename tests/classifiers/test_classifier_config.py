@@ -23,7 +23,7 @@ def test_paper_presets() -> None:
 
 def test_command_line_overrides_preset(tmp_path: Path) -> None:
     config = resolve_config("minigrid", method="standard", lr=1e-3, members=5, epochs=None)
-    assert (config.lr, config.members, config.epochs) == (1e-3, 5, load_preset("minigrid")["epochs"])
+    assert (config.lr, config.members, config.epochs) == (1e-3, 5, load_preset("minigrid").epochs)
     mine = tmp_path / "mine.yaml"
     mine.write_text("lr: 0.01\narch: small\n")
     config = resolve_config("minigrid", str(mine), method="cnn", arch="nature")
