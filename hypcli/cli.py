@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import functools
+import inspect
 import sys
+from collections.abc import Callable
 from collections import Counter
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -19,7 +22,7 @@ from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.runfolder import claim_output
-from hypcli.settings import FiniteFloat, given, option
+from hypcli.settings import FiniteFloat, field_type, given, option
 
 app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
@@ -251,12 +254,35 @@ def saliency_cmd(
         run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
 
 
-def dqn_option(name: str, **bounds: Any) -> Any:
-    """A DQN setting of train-options and run-agent."""
-    return option(DQNConfig, name, **bounds)
+DQN_SETTINGS: dict[str, dict[str, Any]] = {
+    "count_bonus": {"lo": 0.0}, "exploration": {}, "count_over": {},
+    "epsilon_decay_steps": {"lo": 1}, "replay_start_size": {"lo": 1},
+    "target_update_interval": {"lo": 1}}
+"""The options' DQN settings that train-options and run-agent take, with their bounds."""
+
+
+def with_dqn_settings(command: Callable[..., None]) -> Callable[..., None]:
+    """`command` with an option per DQN_SETTINGS (listed before its --threads), which it is
+    handed as one DQNConfig, its keyword `dqn`."""
+    signature = inspect.signature(command, eval_str=True)
+    own = [p for p in signature.parameters.values() if p.name != "dqn"]
+    at = [p.name for p in own].index("threads")
+    added = [inspect.Parameter(name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                               default=option(DQNConfig, name, **bounds),
+                               annotation=field_type(DQNConfig, name))
+             for name, bounds in DQN_SETTINGS.items()]
+
+    @functools.wraps(command)
+    def run(**values: Any) -> None:
+        command(dqn=DQNConfig(**{name: values.pop(name) for name in DQN_SETTINGS}), **values)
+
+    run.__signature__ = signature.replace(parameters=own[:at] + added + own[at:])
+    run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameters.values()}
+    return run
 
 
 @app.command("train-options")
+@with_dqn_settings
 def train_options_cmd(
     out_path: Path = option(TrainOptionsConfig, "out", "--out"),
     classifiers: Optional[Path] = option(TrainOptionsConfig, "classifiers"),
@@ -268,15 +294,10 @@ def train_options_cmd(
     chain_starts: float = option(TrainOptionsConfig, "chain_starts", lo=0.0, hi=1.0),
     subgoals: Optional[str] = option(TrainOptionsConfig, "subgoals"),
     learning: str = option(TrainOptionsConfig, "learning"),
-    count_bonus: float = dqn_option("count_bonus", lo=0.0),
-    exploration: str = dqn_option("exploration"),
-    count_over: str = dqn_option("count_over"),
-    epsilon_decay_steps: int = dqn_option("epsilon_decay_steps", lo=1),
-    replay_start_size: int = dqn_option("replay_start_size", lo=1),
-    target_update_interval: int = dqn_option("target_update_interval", lo=1),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     force: bool = option(TrainOptionsConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    *, dqn: DQNConfig,
 ) -> None:
     """Train one DQN option per hypothesis of a classifier run in one task, and evaluate them."""
     import torch
@@ -289,10 +310,7 @@ def train_options_cmd(
     config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
                                 seed=seed, timeout=timeout, eval_episodes=eval_episodes,
                                 chain_starts=chain_starts, subgoals=names, learning=learning,
-                                dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps,
-                                              replay_start_size=replay_start_size, count_bonus=count_bonus,
-                                              exploration=exploration, count_over=count_over,
-                                              target_update_interval=target_update_interval), force=force)
+                                dqn=dqn, force=force)
     with claim_output(out_path, folder=True):
         path = run_train_options(config, show_progress=not quiet)
     import json as _json
@@ -308,6 +326,7 @@ def train_options_cmd(
 
 
 @app.command("run-agent")
+@with_dqn_settings
 def run_agent_cmd(
     method: str = option(AgentConfig, "method"),
     out_path: Path = option(AgentConfig, "out", "--out"),
@@ -321,17 +340,12 @@ def run_agent_cmd(
     random_start: bool = option(AgentConfig, "random_start", "--random-start/--no-random-start"),
     options: Optional[Path] = option(AgentConfig, "options_dir", "--options"),
     max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps", lo=1),
-    count_bonus: float = dqn_option("count_bonus", lo=0.0),
-    exploration: str = dqn_option("exploration"),
-    count_over: str = dqn_option("count_over"),
-    epsilon_decay_steps: int = dqn_option("epsilon_decay_steps", lo=1),
-    replay_start_size: int = dqn_option("replay_start_size", lo=1),
-    target_update_interval: int = dqn_option("target_update_interval", lo=1),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     checkpoint_every: int = option(AgentConfig, "checkpoint_every", lo=1),
     resume: bool = option(AgentConfig, "resume", "--resume"),
     force: bool = option(AgentConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    *, dqn: DQNConfig,
 ) -> None:
     """Train the hierarchical agent (PPO over options) or a flat baseline on one task."""
     import json as _json
@@ -347,10 +361,7 @@ def run_agent_cmd(
                          steps=steps, seed=seed, timeout=timeout, learning=learning, mask=mask,
                          random_start=random_start, options_dir=options, checkpoint_every=checkpoint_every,
                          max_episode_steps=max_episode_steps, resume=resume, force=force,
-                         dqn=DQNConfig(epsilon_decay_steps=epsilon_decay_steps, count_bonus=count_bonus,
-                                       exploration=exploration, count_over=count_over,
-                                       replay_start_size=replay_start_size,
-                                       target_update_interval=target_update_interval))
+                         dqn=dqn)
     with claim_output(out_path, folder=True):
         path = run_agent(config, show_progress=not quiet)
     summary = _json.loads((path / "run.json").read_text())["summary"]
