@@ -110,6 +110,17 @@ def write_text(path: Path, text: str) -> None:
         tmp.write_text(text)
 
 
+def save_png(fig: Any, path: Path, dpi: int) -> Path:
+    """Write a matplotlib figure to the PNG `path` atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+    return path
+
+
 def jsonable(value: Any) -> Any:
     """A config as plain JSON values: dataclasses as dicts, paths as strings, tuples as lists."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):

@@ -17,7 +17,7 @@ import torch
 
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
-from hypcli.provenance import atomic_path, write_json
+from hypcli.provenance import atomic_path, save_png, write_json
 
 
 def saliency_maps(run: ClassifierRun, obs_uint8: np.ndarray, subgoal: str
@@ -111,10 +111,7 @@ def save_saliency(run: ClassifierRun, obs: np.ndarray, labels: np.ndarray | None
     fig.suptitle(f"{subgoal} ({run.method}): red raises, blue lowers p(holds) — {title}",
                  fontsize=8)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    out = save_png(fig, out, dpi=100)
     raw = out.with_suffix(".npz")
     with atomic_path(raw) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, maps=maps, probabilities=probs, indices=np.asarray(indices))

@@ -10,7 +10,7 @@ import numpy as np
 from rich.table import Table
 
 from hypcli.data.schema import SubgoalDataset
-from hypcli.provenance import atomic_path
+from hypcli.provenance import save_png
 
 
 def describe(ds: SubgoalDataset) -> list[Table]:
@@ -81,8 +81,4 @@ def save_montage(ds: SubgoalDataset, out: Path, per_class: int = 4, seed: int = 
     axes[0, per_class].set_title("negative", fontsize=8, loc="left")
     fig.suptitle(f"{ds.dataset_id} ({ds.path.name})", fontsize=9)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return out
+    return save_png(fig, out, dpi=110)

@@ -22,7 +22,7 @@ from hypcli.envs.doormultikey import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
-from hypcli.provenance import atomic_path, provenance  # noqa: E402
+from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
 from hypcli.runfolder import loading, read_json  # noqa: E402
 
 METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
@@ -94,9 +94,7 @@ def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Pa
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(out) / "figure5.png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+    save_png(fig, path, dpi=120)
     with atomic_path(Path(out) / "figure5.json") as tmp:
         tmp.write_text(json.dumps({"methods": table, "provenance": provenance()}, indent=1))
     with atomic_path(Path(out) / "figure5.csv") as tmp, open(tmp, "w", newline="") as fh:
@@ -167,9 +165,7 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
                  f"where {subgoal} hypotheses terminated", fontsize=10)
     fig.tight_layout()
     path = Path(out) / "figure6.png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+    save_png(fig, path, dpi=120)
     return path
 
 

@@ -20,21 +20,23 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hypcli.errors import HypError  # noqa: E402
-from hypcli.provenance import atomic_path  # noqa: E402
+from hypcli.provenance import save_png  # noqa: E402
 
 STYLE = {"divdis": ("tab:blue", "o"), "standard": ("tab:orange", "s"), "cnn": ("tab:gray", "^")}
 LABEL = {"divdis": "DivDis ensemble (best member)", "standard": "standard ensemble (best member)",
          "cnn": "single CNN"}
 
 
-def read_results(path: Path) -> dict[str, Any]:
-    """results.json of a classifier experiment, checked enough to plot."""
+def read_results(path: Path, command: str) -> dict[str, Any]:
+    """results.json of `hyp COMMAND` (montezuma-classifier or montezuma-policy), checked
+    enough to plot."""
     try:
         record = json.loads(Path(path).read_text())
     except (OSError, ValueError):
         raise HypError(f"{path}: missing or not valid JSON") from None
-    if not isinstance(record, dict) or record.get("format") != "hypcli.experiments.montezuma_classifier":
-        raise HypError(f"{path}: not the results of `hyp montezuma-classifier`")
+    if not isinstance(record, dict) or \
+            record.get("format") != f"hypcli.experiments.{command.replace('-', '_')}":
+        raise HypError(f"{path}: not the results of `hyp {command}`")
     if not record.get("summary"):
         raise HypError(f"{path}: no finished cells to plot")
     return record
@@ -42,7 +44,7 @@ def read_results(path: Path) -> dict[str, Any]:
 
 def figure2(results: Path, out: Path) -> Path:
     """Draw Figure 2 to the PNG `out` and return its path."""
-    record = read_results(results)
+    record = read_results(results, "montezuma-classifier")
     summary = record["summary"]
     rooms = record["settings"]["rooms"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
@@ -87,30 +89,13 @@ def figure2(results: Path, out: Path) -> Path:
                  f"ladder rooms ({record['settings']['scale']} scale, mean ± std over "
                  f"{seeds} seed(s))", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return out
-
-
-def read_policy_results(path: Path) -> dict[str, Any]:
-    """results.json of a policy experiment, checked enough to plot."""
-    try:
-        record = json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        raise HypError(f"{path}: missing or not valid JSON") from None
-    if not isinstance(record, dict) or record.get("format") != "hypcli.experiments.montezuma_policy":
-        raise HypError(f"{path}: not the results of `hyp montezuma-policy`")
-    if not record.get("summary"):
-        raise HypError(f"{path}: no finished cells to plot")
-    return record
+    return save_png(fig, out, dpi=120)
 
 
 def figure3(results: Path, out: Path) -> Path:
     """Figure 3: mean Manhattan distance from each termination to the nearest true ladder base,
     against the number of training rooms (mean ± std over seeds), one line per method."""
-    record = read_policy_results(results)
+    record = read_results(results, "montezuma-policy")
     summary = record["summary"]
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for method in ("cnn", "standard", "divdis"):
@@ -135,11 +120,7 @@ def figure3(results: Path, out: Path) -> Path:
                  f"{len(settings['ladders'])} ladder top(s)\n({settings['scale']} scale, "
                  f"{settings['steps']} steps per option, mean ± std over {seeds} seed(s))", fontsize=9)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return out
+    return save_png(fig, out, dpi=120)
 
 
 def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, sim: Any = None) -> Path:
@@ -150,7 +131,7 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
     from hypcli.envs.ladders import LADDER_BASES, LADDERS
     from hypcli.envs.montezuma import ram_to_pixel, room_background
 
-    record = read_policy_results(results)
+    record = read_results(results, "montezuma-policy")
     cells = [c for c in record["cells"] if c["ladder"] == ladder]
     if not cells:
         raise HypError(f"{results}: no option from ladder {ladder}, so Figure 4 has nothing to show")
@@ -199,8 +180,4 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
     fig.suptitle(f"Terminations of the option from the ladder top in room {spec.top_room} to the "
                  f"base in room {spec.base_room} ({seen}), {n_rooms} training room(s)", fontsize=10)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return out
+    return save_png(fig, out, dpi=120)
