@@ -23,6 +23,7 @@ so a resumed run draws the same batches as an uninterrupted one.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import math
 import time
@@ -66,11 +67,21 @@ class TrainingData:
 
 # -- datasets -> TrainingData ----------------------------------------------------------------
 
-def _file_record(ds: Any, used_as: str) -> dict[str, Any]:
-    return {"path": str(ds.path), "absolute_path": str(Path(ds.path).resolve()),
-            "sha256": sha256(Path(ds.path)), "used_as": used_as, "role": ds.role,
-            "domain": ds.domain, "dataset_id": ds.dataset_id, "seeds": list(ds.seeds),
-            "num_samples": len(ds), "obs_shape": list(ds.observations.shape[1:])}
+@functools.lru_cache(maxsize=8)
+def _file_sha256(path: str, mtime_ns: int) -> str:
+    """A dataset file's hash, computed once per version of the file (its mtime)."""
+    return sha256(Path(path))
+
+
+def file_record(ds: Any, used_as: str, num_samples: int | None = None, **subset: Any) -> dict[str, Any]:
+    """data.json's record of a dataset file a run trains on; `num_samples` and `subset` (e.g.
+    its rooms) where the run takes only part of the file."""
+    path = Path(ds.path).resolve()
+    return {"path": str(ds.path), "absolute_path": str(path),
+            "sha256": _file_sha256(str(path), path.stat().st_mtime_ns), "used_as": used_as,
+            "role": ds.role, "domain": ds.domain, "dataset_id": ds.dataset_id, "seeds": list(ds.seeds),
+            **subset, "num_samples": len(ds) if num_samples is None else num_samples,
+            "obs_shape": list(ds.observations.shape[1:])}
 
 
 def parse_subgoals(text: str | Sequence[str], domain: str) -> tuple[str, ...]:
@@ -134,7 +145,7 @@ def load_training_data(labeled: Sequence[Path], unlabeled: Sequence[Path], subgo
         else first.observations
     unlabeled_obs = (np.concatenate([ds.observations for ds in unl]) if len(unl) > 1
                      else unl[0].observations) if unl else None
-    records = [_file_record(ds, "labeled") for ds in lab] + [_file_record(ds, "unlabeled")
+    records = [file_record(ds, "labeled") for ds in lab] + [file_record(ds, "unlabeled")
                                                              for ds in unl]
     for ds in unl:  # nothing below may see them
         ds.labels.clear()

@@ -25,7 +25,6 @@ Run folder:
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import tempfile
@@ -43,7 +42,7 @@ from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, ROOM_ORDER
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
 from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
-from hypcli.provenance import provenance, sha256, write_csv, write_json
+from hypcli.provenance import provenance, write_csv, write_json
 from hypcli.runfolder import RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
@@ -240,23 +239,10 @@ def collect_data(config: MontezumaClassifierConfig,
     return found
 
 
-@functools.lru_cache(maxsize=8)
-def _sha256(path: str, _mtime_ns: int) -> str:
-    return sha256(Path(path))
-
-
-def _subset_record(ds: SubgoalDataset, rooms: list[int], used_as: str, count: int) -> dict[str, Any]:
-    """data.json's record of a room subset of one dataset file."""
-    path = Path(ds.path).resolve()
-    return {"path": str(ds.path), "absolute_path": str(path),
-            "sha256": _sha256(str(path), path.stat().st_mtime_ns), "used_as": used_as, "role": ds.role,
-            "domain": ds.domain, "dataset_id": ds.dataset_id, "seeds": list(ds.seeds),
-            "rooms": rooms, "num_samples": count, "obs_shape": list(ds.observations.shape[1:])}
-
-
 def training_data(data: dict[str, SubgoalDataset], rooms: list[int], method: str) -> Any:
     """The labeled states of `rooms`, and (divdis) the unlabeled states of every other room."""
     from hypcli.classifiers import TrainingData
+    from hypcli.classifiers.train import file_record
 
     train = data["train"]
     pick = np.isin(train.state["room"], rooms)
@@ -264,14 +250,14 @@ def training_data(data: dict[str, SubgoalDataset], rooms: list[int], method: str
     if not (labels == 1).any() or not (labels == 0).any():
         raise HypError(f"rooms {','.join(map(str, rooms))} gave {int((labels == 1).sum())} positive "
                        f"and {int((labels == 0).sum())} negative states: cannot train on them")
-    records = [_subset_record(train, rooms, "labeled", int(pick.sum()))]
+    records = [file_record(train, "labeled", int(pick.sum()), rooms=rooms)]
     unlabeled = None
     if method == "divdis":
         unl = data["unlabeled"]
         others = sorted(set(range(NUM_ROOMS)) - set(rooms))
         upick = np.isin(unl.state["room"], others)
         unlabeled = np.ascontiguousarray(unl.observations[upick])
-        records.append(_subset_record(unl, others, "unlabeled", int(upick.sum())))
+        records.append(file_record(unl, "unlabeled", int(upick.sum()), rooms=others))
     return TrainingData(np.ascontiguousarray(train.observations[pick]),
                         labels[:, None].astype(np.int8), (SUBGOAL,), unlabeled, records)
 
@@ -472,6 +458,27 @@ def run_montezuma_classifier(config: MontezumaClassifierConfig) -> Path:
     figure2(out / "results.json", out / "figure2.png")
     experiment.complete()
     return out
+
+
+def read_experiment(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The record and the finished cells of a `hyp montezuma-classifier` run folder (what
+    `hyp montezuma-policy` builds on); a single classifier run is refused by name."""
+    experiment = RunFolder(folder, EXPERIMENT_FORMAT, EXPERIMENT_VERSION, WHAT)
+    try:
+        record = experiment.read()
+    except HypError:
+        from hypcli.classifiers.run import read_run_record
+
+        try:
+            run = read_run_record(Path(folder))
+        except HypError:
+            raise HypError(f"{folder}: not a {WHAT} (no readable run.json of one)") from None
+        raise HypError(f"{folder} is a single {run.get('domain')} classifier run; --classifiers takes "
+                       f"the folder of `hyp montezuma-classifier`") from None
+    cells = experiment.cells()
+    if not cells:
+        raise HypError(f"{folder}: the classifier experiment has no finished cells")
+    return record, cells
 
 
 def cell_identity(cell: Cell) -> dict[str, Any]:

@@ -50,6 +50,7 @@ import torch
 from hypcli.envs.ladders import LADDERS, Ladder, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
+from hypcli.experiments.montezuma_classifier import read_experiment
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import DQNConfig, Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
@@ -140,7 +141,7 @@ class MontezumaPolicyConfig:
                        epsilon_decay_steps=scale.epsilon_decay_steps, hidden=scale.hidden)
 
 
-# -- the classifier experiment it reads -----------------------------------------------------
+# -- cells: an option from one ladder top per finished classifier cell -----------------------
 
 @dataclass(frozen=True)
 class Cell:
@@ -163,30 +164,6 @@ class Cell:
         return LADDERS[self.ladder]
 
 
-def read_classifier_experiment(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """The record and the finished cells of a `hyp montezuma-classifier` run folder."""
-    from hypcli.experiments.montezuma_classifier import EXPERIMENT_FORMAT as CLASSIFIER_FORMAT
-    from hypcli.experiments.montezuma_classifier import EXPERIMENT_VERSION as CLASSIFIER_VERSION
-    from hypcli.experiments.montezuma_classifier import WHAT as CLASSIFIER_WHAT
-
-    experiment = RunFolder(folder, CLASSIFIER_FORMAT, CLASSIFIER_VERSION, CLASSIFIER_WHAT)
-    try:
-        record = experiment.read()
-    except HypError:
-        from hypcli.classifiers.run import read_run_record
-
-        try:
-            run = read_run_record(Path(folder))
-        except HypError:
-            raise HypError(f"{folder}: not a {CLASSIFIER_WHAT} (no readable run.json of one)") from None
-        raise HypError(f"{folder} is a single {run.get('domain')} classifier run; --classifiers takes "
-                       f"the folder of `hyp montezuma-classifier`") from None
-    cells = experiment.cells()
-    if not cells:
-        raise HypError(f"{folder}: the classifier experiment has no finished cells")
-    return record, cells
-
-
 def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, list[Cell], dict]:
     """Validate the config against the classifier experiment; returns the grid of cells."""
     scale = config.resolved_scale()
@@ -203,7 +180,7 @@ def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, 
     if config.figure4_ladder is not None and config.figure4_ladder not in ladders:
         raise HypError(f"figure 4 ladder {config.figure4_ladder} is not one of this run's ladders "
                        f"({', '.join(map(str, ladders))})")
-    record, rows = read_classifier_experiment(config.classifiers)
+    record, rows = read_experiment(config.classifiers)
     have = {(r["method"], r["seed"], r["n_rooms"]): r for r in rows}
     methods = config.methods or tuple(m for m in METHODS if any(k[0] == m for k in have))
     for m in methods:
