@@ -6,8 +6,8 @@ import contextlib
 import functools
 import inspect
 import sys
-from collections.abc import Callable
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Optional
 

@@ -33,7 +33,7 @@ T = TypeVar("T")
 def field_docs(cls: type) -> dict[str, str]:
     """Each field's docstring, cleaned, for `cls` and the dataclasses it derives from."""
     docs: dict[str, str] = {}
-    for klass in reversed(cls.__mro__[:-1]):
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
         body = ast.parse(textwrap.dedent(inspect.getsource(klass))).body[0].body
         for node, after in zip(body, body[1:]):
             if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and \

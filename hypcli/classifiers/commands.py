@@ -15,8 +15,8 @@ from rich.table import Table
 from hypcli.classifiers.config import METHODS, PRESET_KEYS, ClassifierConfig, resolve_config
 from hypcli.classifiers.run import DATA_FILE, ClassifierRun, read_config, read_run_record
 from hypcli.errors import HypError
-from hypcli.settings import default
 from hypcli.runfolder import claim_output
+from hypcli.settings import default
 
 
 def _check_method(method: str | None) -> None:
@@ -46,8 +46,7 @@ def train_command(*, labeled: list[Path], unlabeled: list[Path], subgoal: str | 
     if not resume:
         settings = {"method": default(ClassifierConfig, "method"),
                     "seed": default(ClassifierConfig, "seed"), **settings}
-        out = out or Path("runs/classifiers") / f"{settings['method']}-s{settings['seed']}"
-    assert out is not None
+    out = out or Path("runs/classifiers") / f"{settings['method']}-s{settings['seed']}"
     with contextlib.ExitStack() as claim:
         if not print_config:
             claim.enter_context(claim_output(out, folder=True))
