@@ -19,7 +19,9 @@ from hypcli.agent.hierarchical import AgentConfig
 from hypcli.classifiers.config import ClassifierConfig
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
+from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
+from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
 from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, field_type, given, option
@@ -390,40 +392,53 @@ def plot_cmd(
         out.print(f"wrote {path}")
 
 
+def format_room_steps(steps: tuple[tuple[int, ...], ...]) -> str:
+    """Room steps as the command line writes them: 1,2+6,0+4+10."""
+    return ",".join("+".join(map(str, step)) for step in steps)
+
+
+PAPER_STEPS_TEXT = f"the authors' steps {format_room_steps(PAPER_ROOM_STEPS)}"
+
+
+def parse_room_steps(text: str) -> tuple[int | tuple[int, ...], ...]:
+    """'1,0,4' (one room per step) or '1,2+6,0+4+10' ('+' joins the rooms of one step)."""
+    try:
+        steps = [tuple(int(r) for r in part.split("+")) for part in text.split(",")]
+    except ValueError:
+        raise HypError(f"cannot read rooms '{text}': use e.g. 1,0,4 or 1,2+6,0+4+10") from None
+    return tuple(step[0] if len(step) == 1 else step for step in steps)
+
+
 @app.command("montezuma-classifier")
 def montezuma_classifier_cmd(
-    scale: Annotated[str, typer.Option(help="demo (~10 min on 2 CPU cores) or paper.")] = "demo",
-    seeds: Annotated[str, typer.Option(help="Classifier seeds: '0', '1,2' or '0-2'.")] = "0-2",
-    out_path: Annotated[Path, typer.Option("--out", help="Run folder (resumed if it exists).")] =
-        Path("runs/montezuma-classifier"),
-    methods: Annotated[str, typer.Option(help="Comma-separated subset of cnn,standard,divdis.")] =
-        "cnn,standard,divdis",
-    rooms: Annotated[Optional[str], typer.Option(
-        help="Labeled rooms in the order they are added (default 1,0,4,3,9,10,11).")] = None,
-    epochs: Annotated[Optional[int], typer.Option(min=1, help="Fixed epochs per cell, overriding "
-                                                              "the scale's.")] = None,
-    threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    force: Annotated[bool, typer.Option("--force", help="Discard the run in --out and start over.")] = False,
+    scale: str = option(MontezumaClassifierConfig, "scale"),
+    seeds: str = option(MontezumaClassifierConfig, "seeds"),
+    out_path: Path = option(MontezumaClassifierConfig, "out", "--out"),
+    methods: str = option(MontezumaClassifierConfig, "methods"),
+    rooms: Optional[str] = option(MontezumaClassifierConfig, "rooms", omitted=PAPER_STEPS_TEXT),
+    room_counts: Optional[str] = option(MontezumaClassifierConfig, "room_counts", omitted="every step"),
+    epochs: Optional[int] = option(MontezumaClassifierConfig, "epochs", lo=1),
+    members: Optional[int] = option(MontezumaClassifierConfig, "members", lo=1),
+    diversity_weight: Optional[float] = option(MontezumaClassifierConfig, "diversity_weight", lo=0.0),
+    marginal_weight: Optional[float] = option(MontezumaClassifierConfig, "marginal_weight", lo=0.0),
+    threads: int = option(MontezumaClassifierConfig, "threads", lo=1),
+    force: bool = option(MontezumaClassifierConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
-    """Figure 2: add ladder rooms one at a time, retrain cnn/standard/divdis, score on all rooms."""
+    """Figure 2: add ladder rooms step by step, retrain each method, score on all ladder rooms."""
     import json as _json
 
     from rich.table import Table
 
-    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, run_montezuma_classifier
+    from hypcli.experiments.montezuma_classifier import run_montezuma_classifier
 
-    room_order: tuple[int, ...] | None = None
-    if rooms is not None:
-        try:
-            room_order = tuple(int(r) for r in rooms.split(","))
-        except ValueError:
-            raise HypError(f"cannot read rooms '{rooms}': use e.g. 1,0,4") from None
     config = MontezumaClassifierConfig(
         out=out_path, scale=scale, seeds=tuple(parse_seeds(seeds)),
         methods=tuple(m.strip() for m in methods.split(",") if m.strip()), epochs=epochs,
+        members=members, diversity_weight=diversity_weight, marginal_weight=marginal_weight,
+        room_counts=tuple(parse_seeds(room_counts, "room counts")) if room_counts else None,
         threads=threads, force=force, show_progress=not quiet,
-        **({"rooms": room_order} if room_order is not None else {}))
+        **({"rooms": parse_room_steps(rooms)} if rooms is not None else {}))
     with claim_output(out_path, folder=True):
         path = run_montezuma_classifier(config)
     summary = _json.loads((path / "results.json").read_text())["summary"]

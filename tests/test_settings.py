@@ -19,6 +19,7 @@ from hypcli.classifiers.config import PRESET_KEYS, ClassifierConfig, load_preset
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
+from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
 from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.settings import build, default, field_docs, help_text, option
 
@@ -30,6 +31,7 @@ CONFIGS = {
     "train-classifiers": (ClassifierConfig,),
     "train-options": (TrainOptionsConfig, DQNConfig),
     "run-agent": (AgentConfig, DQNConfig),
+    "montezuma-classifier": (MontezumaClassifierConfig,),
 }
 """The commands whose options stand for config fields, and the configs they stand for."""
 
@@ -102,7 +104,7 @@ def test_cli_help_and_defaults_are_the_configs(name: str) -> None:
             assert param.help == want, param.name
             value = default(setting.config, setting.name)
             if isinstance(value, (list, tuple)):
-                assert cli.parse_seeds(param.default) == list(value), param.name
+                assert param.default.split(",") == [str(v) for v in value], param.name
             elif value is ...:
                 assert param.required, param.name
             else:

@@ -96,6 +96,13 @@ ROOM_GROUPS: tuple[tuple[tuple[int, ...], ...], ...] = (
 # gives an order: room 1 first, then down the left of the pyramid.
 ROOM_ORDER: tuple[int, ...] = (1, 0, 4, 3, 9, 10, 11)
 
+# The paper's Figure 2 protocol, from the authors' classifier script: positive rooms are added in
+# the order 1, 6, 10, 9, 21, 19, 22, each step with the negative rooms around it (2 above 6;
+# 0 and 4 above 10; 3 above 9; 7 and 13 above 21; 5 and 11 above 19; 14 above 22). Together the
+# seven steps cover all 16 ladder rooms.
+PAPER_ROOM_STEPS: tuple[tuple[int, ...], ...] = (
+    (1,), (2, 6), (0, 4, 10), (3, 9), (7, 13, 21), (5, 11, 19), (14, 22))
+
 
 def labels(room: np.ndarray, x: np.ndarray, y: np.ndarray, standing: np.ndarray) -> np.ndarray:
     """ClimbDownLadder for arrays of states: standing inside the window of a base of its room."""

@@ -1,12 +1,14 @@
 """The paper's classifier experiment on Montezuma's Revenge (Algorithm 2, Figure 2).
 
-Labeled rooms are added one at a time, in `ROOM_ORDER` (room 1, then down the left of the
-pyramid: 0, 4, 3, 9, 10, 11; the nested first room set of each size in the paper authors'
-`rooms_combinations`, see hypcli.envs.ladders). After each addition cnn, standard and divdis
-are retrained from scratch on the labeled states of the rooms added so far; divdis also sees
-unlabeled states from every room not in the training set. Each run is then scored on a
-separately collected labeled set of ALL ladder rooms, including those not trained on, and the
-best member's accuracy and balanced accuracy are recorded per method, seed and room count.
+Labeled rooms are added step by step, by default in the authors' `PAPER_ROOM_STEPS` (room 1;
+then 2 and 6; 0, 4 and 10; ...: each step one new room with ladder bases and the rooms around
+it, see hypcli.envs.ladders); `rooms` may give any other order, one room or a group per step.
+After each step the methods (cnn, standard, divdis, and D-BAT on request) are retrained from
+scratch on the labeled states of the rooms added so far; divdis and D-BAT also see unlabeled
+states of every room not in the training set, rooms without ladders included. Each run is
+then scored on a separately collected labeled set of ALL ladder rooms, including those trained
+on, and the best member's accuracy and balanced accuracy are recorded per method, seed and
+step. `room_counts` restricts the steps trained (a diversity study needs only 1 and 7).
 
 Three datasets are collected once per run folder (and reused): `data/train.h5` (the rooms of
 the order, collection seed 0), `data/eval.h5` (every ladder room, seed 1: other placements and
@@ -38,7 +40,7 @@ import torch
 
 from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma, max_states
 from hypcli.data.schema import SubgoalDataset, open_dataset
-from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, ROOM_ORDER
+from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
 from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
@@ -46,10 +48,12 @@ from hypcli.provenance import provenance, write_csv, write_json
 from hypcli.runfolder import RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
-EXPERIMENT_VERSION = 2
+EXPERIMENT_VERSION = 3
 WHAT = "`hyp montezuma-classifier` run folder"
 SUBGOAL = "ClimbDownLadder"
-EXPERIMENT_METHODS = ("cnn", "standard", "divdis")
+EXPERIMENT_METHODS = ("cnn", "standard", "divdis", "dbat")
+DEFAULT_METHODS = ("cnn", "standard", "divdis")
+UNLABELED_METHODS = ("divdis", "dbat")  # the methods that train on unlabeled states
 TRAIN_SEED, EVAL_SEED, UNLABELED_SEED = 0, 1, 2  # collection seeds of the three datasets
 THRESHOLD = 0.5  # a member says "at a ladder base" when its probability exceeds this
 COLLECT_RATE = 900.0  # states/s of `collect_montezuma` on a 2-core machine, for the estimate
@@ -90,8 +94,9 @@ class Scale:
 
 
 SCALES: dict[str, Scale] = {
-    # The paper's networks (Nature-DQN CNN), the preset's 30 epochs, the full collection.
-    "paper": Scale(arch="nature", epochs=30, steps=None, train=Collection(), eval=Collection(),
+    # The paper's networks (Nature-DQN CNN), the authors' 130 epochs per step, the full
+    # collection.
+    "paper": Scale(arch="nature", epochs=130, steps=None, train=Collection(), eval=Collection(),
                    unlabeled=Collection()),
     # ~10 minutes on 2 shared CPU cores: the small CNN, 60 gradient steps per cell (about 9
     # epochs of one room, 3 of seven), and sparser data in every room.
@@ -105,23 +110,46 @@ SCALES: dict[str, Scale] = {
 
 @dataclass
 class MontezumaClassifierConfig:
-    """One classifier experiment: a scale, the seeds and methods, the room order, a folder.
-
-    `epochs`, `arch` and `members` override the scale / preset (the tests use them to stay
-    tiny); `threads` is torch's thread count for training and scoring.
-    """
+    """One classifier experiment (Figure 2): a scale, the seeds and methods, the room steps, a
+    folder. `epochs`, `arch`, `members` and the two weights override the scale and the preset."""
 
     out: Path = Path("runs/montezuma-classifier")
+    """Run folder (resumed if it exists)."""
     scale: str = "demo"
+    """demo (~10 min on 2 CPU cores) or paper."""
     seeds: tuple[int, ...] = (0, 1, 2)
-    methods: tuple[str, ...] = EXPERIMENT_METHODS
-    rooms: tuple[int, ...] = ROOM_ORDER
+    """Classifier seeds."""
+    methods: tuple[str, ...] = DEFAULT_METHODS
+    """Methods, a subset of cnn, standard, divdis and dbat."""
+    rooms: tuple[int | tuple[int, ...], ...] = PAPER_ROOM_STEPS
+    """Labeled rooms in the order they are added, one room or a group of rooms per step ('+'
+    joins the rooms of one step: 1,2+6,0+4+10)."""
+    room_counts: tuple[int, ...] | None = None
+    """Train only after these numbers of steps, e.g. 1,7."""
     epochs: int | None = None
+    """Fixed epochs per cell, overriding the scale's."""
     arch: str | None = None
+    """Network, overriding the scale's (see hypcli/classifiers/model.py ARCHS)."""
     members: int | None = None
+    """Members per ensemble, overriding the preset's 6."""
+    diversity_weight: float | None = None
+    """Weight of the DivDis (or D-BAT) diversity term, overriding the preset's 3e-4."""
+    marginal_weight: float | None = None
+    """Weight of DivDis's marginal regulariser, overriding the preset's 0."""
     threads: int = 1
+    """torch threads."""
     force: bool = False
+    """Discard the run in the folder and start over."""
     show_progress: bool = True
+    """Show progress bars."""
+
+    def steps(self) -> tuple[tuple[int, ...], ...]:
+        """`rooms` as one tuple of rooms per step."""
+        return tuple(tuple(r) if isinstance(r, (list, tuple)) else (r,) for r in self.rooms)
+
+    def counts(self) -> tuple[int, ...]:
+        """The numbers of steps after which the methods are trained."""
+        return tuple(self.room_counts) if self.room_counts else tuple(range(1, len(self.rooms) + 1))
 
     def resolved_scale(self) -> Scale:
         scale = known(SCALES, self.scale, "scale")
@@ -133,18 +161,29 @@ class MontezumaClassifierConfig:
 def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig:
     """Validate every field; bad input raises a one-line HypError."""
     config.resolved_scale()
-    rooms = tuple(check_room(r) for r in config.rooms)
-    if not rooms:
-        raise HypError("no rooms given")
+    steps = tuple(tuple(check_room(r) for r in step) for step in config.steps())
+    if not steps or not all(steps):
+        raise HypError("no rooms given" if not steps else "a room step names no room")
+    rooms = tuple(r for step in steps for r in step)
     for room in rooms:
         if room not in LADDER_ROOMS:
             raise HypError(f"room {room} has no ladder, so it cannot give labeled ClimbDownLadder "
                            f"data (ladder rooms: {', '.join(map(str, LADDER_ROOMS))})")
     if len(set(rooms)) != len(rooms):
         raise HypError(f"room order {','.join(map(str, rooms))} names a room twice")
-    if rooms[0] not in BASE_ROOMS:
-        raise HypError(f"the first room ({rooms[0]}) has no ladder base, so one room gives no "
-                       f"positives; start with one of {', '.join(map(str, BASE_ROOMS))}")
+    if not set(steps[0]) & set(BASE_ROOMS):
+        raise HypError(f"the first step ({'+'.join(map(str, steps[0]))}) has no ladder base, so it "
+                       f"gives no positives; start with one of {', '.join(map(str, BASE_ROOMS))}")
+    counts = config.counts()
+    if any(not isinstance(n, int) or not 1 <= n <= len(steps) for n in counts) \
+            or len(set(counts)) != len(counts):
+        raise HypError(f"room counts {','.join(map(str, counts))}: give distinct step counts "
+                       f"from 1 to {len(steps)}")
+    for name in ("diversity_weight", "marginal_weight"):
+        value = getattr(config, name)
+        if value is not None and (not isinstance(value, (int, float)) or not math.isfinite(value)
+                                  or value < 0):
+            raise HypError(f"{name} must be a finite number >= 0, not {value!r}")
     if not config.methods:
         raise HypError("no methods given")
     for method in config.methods:
@@ -161,7 +200,8 @@ def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig
         raise HypError("ensembles need at least 2 members")
     if config.threads < 1:
         raise HypError("threads must be a positive integer")
-    config.rooms = rooms
+    config.rooms = tuple(step[0] if len(step) == 1 else step for step in steps)
+    config.room_counts = tuple(sorted(counts)) if config.room_counts else None
     config.seeds = tuple(dict.fromkeys(config.seeds))
     config.methods = tuple(m for m in EXPERIMENT_METHODS if m in config.methods)
     return config
@@ -176,7 +216,8 @@ def settings(config: MontezumaClassifierConfig) -> dict[str, Any]:
     classifier = _classifier_config(config, "divdis", 0, 1).to_dict()
     for key in ("method", "seed", "subgoals", "threads", "epochs"):
         classifier.pop(key)
-    return {"scale": config.scale, "rooms": list(config.rooms), "eval_rooms": list(LADDER_ROOMS),
+    return {"scale": config.scale, "rooms": [list(step) for step in config.steps()],
+            "room_counts": list(config.counts()), "eval_rooms": list(LADDER_ROOMS),
             "classifier": classifier, "epochs": scale.epochs, "steps": scale.steps,
             "threshold": THRESHOLD,
             "collection": {"train": {**asdict(scale.train), "seed": TRAIN_SEED},
@@ -191,7 +232,8 @@ def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int
 
     return resolve_config("montezuma", method=method, seed=seed, arch=config.resolved_scale().arch,
                           epochs=epochs, members=config.members, threads=config.threads,
-                          subgoals=(SUBGOAL,))
+                          diversity_weight=config.diversity_weight,
+                          marginal_weight=config.marginal_weight, subgoals=(SUBGOAL,))
 
 
 # -- data -----------------------------------------------------------------------------------
@@ -199,7 +241,8 @@ def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int
 def _datasets(config: MontezumaClassifierConfig) -> dict[str, tuple[list[int], bool, Collection, int]]:
     """name -> (rooms, unlabeled, density, collection seed) of the three datasets."""
     scale = config.resolved_scale()
-    return {"train": (list(config.rooms), False, scale.train, TRAIN_SEED),
+    rooms = [r for step in config.steps() for r in step]
+    return {"train": (rooms, False, scale.train, TRAIN_SEED),
             "eval": (list(LADDER_ROOMS), False, scale.eval, EVAL_SEED),
             "unlabeled": (list(range(NUM_ROOMS)), True, scale.unlabeled, UNLABELED_SEED)}
 
@@ -240,7 +283,8 @@ def collect_data(config: MontezumaClassifierConfig,
 
 
 def training_data(data: dict[str, SubgoalDataset], rooms: list[int], method: str) -> Any:
-    """The labeled states of `rooms`, and (divdis) the unlabeled states of every other room."""
+    """The labeled states of `rooms`, and (divdis, dbat) the unlabeled states of every other
+    room, rooms without ladders included."""
     from hypcli.classifiers import TrainingData
     from hypcli.classifiers.train import file_record
 
@@ -252,7 +296,7 @@ def training_data(data: dict[str, SubgoalDataset], rooms: list[int], method: str
                        f"and {int((labels == 0).sum())} negative states: cannot train on them")
     records = [file_record(train, "labeled", int(pick.sum()), rooms=rooms)]
     unlabeled = None
-    if method == "divdis":
+    if method in UNLABELED_METHODS:
         unl = data["unlabeled"]
         others = sorted(set(range(NUM_ROOMS)) - set(rooms))
         upick = np.isin(unl.state["room"], others)
@@ -316,12 +360,13 @@ def score_run(run: Any, eval_data: SubgoalDataset, train_rooms: list[int]) -> di
 
 @dataclass(frozen=True)
 class Cell:
-    """One training run: a method and seed on the first `n_rooms` rooms of the order."""
+    """One training run: a method and seed on the rooms of the first `n_rooms` steps."""
 
     method: str
     seed: int
     n_rooms: int
     rooms: tuple[int, ...]
+    added: tuple[int, ...]
 
     @property
     def key(self) -> str:
@@ -329,10 +374,10 @@ class Cell:
 
 
 def grid(config: MontezumaClassifierConfig) -> list[Cell]:
-    """Every cell, room count outermost (so a partial run has whole room counts first)."""
-    return [Cell(method, seed, n, tuple(config.rooms[:n]))
-            for n in range(1, len(config.rooms) + 1) for seed in config.seeds
-            for method in config.methods]
+    """Every cell, step count outermost (so a partial run has whole step counts first)."""
+    steps = config.steps()
+    return [Cell(method, seed, n, tuple(r for step in steps[:n] for r in step), steps[n - 1])
+            for n in config.counts() for seed in config.seeds for method in config.methods]
 
 
 @dataclass
@@ -363,7 +408,7 @@ def calibrate(config: MontezumaClassifierConfig, data: dict[str, SubgoalDataset]
             cfg = _classifier_config(config, method, 0, 2)
             sample = TrainingData(train.observations[order], train.labels[SUBGOAL][order][:, None],
                                   (SUBGOAL,), unl.observations[:cfg.unlabeled_batch_size]
-                                  if method == "divdis" else None)
+                                  if method in UNLABELED_METHODS else None)
             start = time.perf_counter()
             run = train_classifiers(cfg, sample, Path(tmp) / method, show_progress=False)
             total = time.perf_counter() - start
@@ -394,7 +439,7 @@ def _cell_row(cell: Cell, run: Any, data: dict[str, SubgoalDataset], epochs: int
     """A finished cell's record: what it trained on and how it scored."""
     pick = np.isin(data["train"].state["room"], cell.rooms)
     return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
-            "rooms": list(cell.rooms), "added_room": cell.rooms[-1], "k": run.k,
+            "rooms": list(cell.rooms), "added_rooms": list(cell.added), "k": run.k,
             "epochs": epochs, "steps": epochs * steps_per_epoch, "train_states": int(pick.sum()),
             "train_positives": int((data["train"].labels[SUBGOAL][pick] == 1).sum()),
             "classifier_run": folder, "train_seconds": float(run.record.get("train_seconds", 0.0)),
@@ -488,7 +533,7 @@ def cell_identity(cell: Cell) -> dict[str, Any]:
 
 # -- results --------------------------------------------------------------------------------
 
-CSV_COLUMNS = ("method", "seed", "n_rooms", "added_room", "rooms", "k", "epochs", "steps",
+CSV_COLUMNS = ("method", "seed", "n_rooms", "added_rooms", "rooms", "k", "epochs", "steps",
                "train_states", "train_positives", "best_member", "best_balanced_accuracy", "best_member_accuracy",
                "best_accuracy", "best_accuracy_member", "mean_member_balanced_accuracy",
                "unseen_best_balanced_accuracy", "unseen_max_balanced_accuracy", "eval_states",
@@ -504,7 +549,7 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for n in sorted({r["n_rooms"] for r in rows if r["method"] == method}):
             group = [r for r in rows if r["method"] == method and r["n_rooms"] == n]
             entry: dict[str, Any] = {"method": method, "n_rooms": n, "seeds": len(group),
-                                     "added_room": group[0]["added_room"]}
+                                     "added_rooms": group[0]["added_rooms"]}
             for metric in SUMMARY_METRICS:
                 values = np.array([r[metric] for r in group], dtype=float)
                 entry[f"{metric}_mean"] = float(np.mean(values))
@@ -516,8 +561,9 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def write_results(config: MontezumaClassifierConfig, rows: list[dict[str, Any]]) -> None:
     """results.csv (one row per cell) and results.json (cells, summary, settings, provenance)."""
     out = Path(config.out)
-    write_csv(out / "results.csv", CSV_COLUMNS, [{**row, "rooms": " ".join(map(str, row["rooms"]))}
-                                                 for row in rows])
+    write_csv(out / "results.csv", CSV_COLUMNS,
+              [{**row, **{k: " ".join(map(str, row[k])) for k in ("rooms", "added_rooms")}}
+               for row in rows])
     eval_file = open_dataset(out / "data" / "eval.h5", load_observations=False)
     negatives = float((eval_file.labels[SUBGOAL] == 0).mean())
     write_json(out / "results.json", {

@@ -22,9 +22,10 @@ import numpy as np  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import save_png  # noqa: E402
 
-STYLE = {"divdis": ("tab:blue", "o"), "standard": ("tab:orange", "s"), "cnn": ("tab:gray", "^")}
+STYLE = {"cnn": ("tab:gray", "^"), "standard": ("tab:orange", "s"), "divdis": ("tab:blue", "o"),
+         "dbat": ("tab:green", "D")}
 LABEL = {"divdis": "DivDis ensemble (best member)", "standard": "standard ensemble (best member)",
-         "cnn": "single CNN"}
+         "cnn": "single CNN", "dbat": "D-BAT ensemble (best member)"}
 
 
 def read_results(path: Path, command: str) -> dict[str, Any]:
@@ -53,7 +54,7 @@ def figure2(results: Path, out: Path) -> Path:
                "always negative"))
     for ax, (metric, ylabel, chance, chance_label) in zip(axes, panels):
         lows, highs = [chance], [chance]
-        for method in ("cnn", "standard", "divdis"):
+        for method in STYLE:
             points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
             if not points:
                 continue
@@ -78,9 +79,10 @@ def figure2(results: Path, out: Path) -> Path:
         ax.annotate("one room", xy=(1, 1.0), xycoords=("data", "axes fraction"),
                     xytext=(4, -12), textcoords="offset points", color="tab:red", fontsize=8)
         ax.set_ylabel(ylabel)
-        ax.set_xlabel("training rooms (room added)")
+        ax.set_xlabel("training steps (rooms added)")
         ax.set_xticks(range(1, len(rooms) + 1))
-        ax.set_xticklabels([f"{i + 1}\n(+{r})" for i, r in enumerate(rooms)], fontsize=8)
+        ax.set_xticklabels([f"{i + 1}\n(+{','.join(map(str, step))})" for i, step in enumerate(rooms)],
+                           fontsize=8)
         ax.grid(alpha=0.3)
     seeds = max(e["seeds"] for e in summary)
     handles, labels = axes[0].get_legend_handles_labels()

@@ -332,14 +332,15 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     collected = dataset_states(cfg)
     seconds = sum(collected.values()) / RATES["montezuma_collect_states_per_s"]
     eval_states = collected["eval"]
-    per_room = collected["train"] / len(cfg.rooms)
-    for n in range(1, len(cfg.rooms) + 1):
-        states = per_room * n
+    steps = cfg.steps()
+    per_room = collected["train"] / sum(len(step) for step in steps)
+    for n in cfg.counts():
+        states = per_room * sum(len(step) for step in steps[:n])
         steps_per_epoch = math.ceil(states / preset.batch_size)
         epochs = scale.cell_epochs(int(states), preset.batch_size)
         for method in cfg.methods:
             k = 1 if method == "cnn" else preset.members
-            passes = 2 if method == "divdis" else 1
+            passes = 2 if method in ("divdis", "dbat") else 1
             seconds += len(cfg.seeds) * (epochs * steps_per_epoch * preset.batch_size * k * passes
                                          + eval_states * k) / rate
     return seconds
@@ -361,13 +362,13 @@ def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
 
 
 def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
-    from hypcli.envs.ladders import LADDERS, ROOM_ORDER
+    from hypcli.envs.ladders import LADDERS, PAPER_ROOM_STEPS
     from hypcli.experiments.montezuma_policy import METHODS, MontezumaPolicyConfig
 
     cfg = _rebuild(MontezumaPolicyConfig, config)
     scale = cfg.resolved_scale()
     seeds = len(cfg.seeds or scale.seeds or (0, 1, 2))
-    counts = len(scale.room_counts or ROOM_ORDER)
+    counts = len(scale.room_counts or PAPER_ROOM_STEPS)
     ladders = len(scale.ladders if scale.ladders is not None else LADDERS)
     options = len(cfg.methods or METHODS) * seeds * counts * ladders
     steps = scale.steps + scale.executions * scale.max_episode_steps

@@ -8,7 +8,7 @@ vars:
 axes:
   seed: [0, 1, 2, 3, 4]
 stages:
-  - name: classifiers         # Figure 2: ladder rooms added one at a time
+  - name: classifiers         # Figure 2: ladder rooms added in the authors' seven steps
     type: montezuma-classifier
     over: [seed]
     key: "s{seed}"

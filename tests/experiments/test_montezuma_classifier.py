@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 from hypcli.errors import HypError
-from hypcli.experiments.montezuma_classifier import (SCALES, MontezumaClassifierConfig,
-                                                     member_scores, run_montezuma_classifier)
+from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
+from hypcli.experiments.montezuma_classifier import (SCALES, MontezumaClassifierConfig, _classifier_config,
+                                                     check_config, collect_data, grid, member_scores,
+                                                     run_montezuma_classifier, training_data)
 
 TINY = dict(scale="demo", seeds=(0,), rooms=(1, 0), epochs=1, members=2, show_progress=False)
 
@@ -41,7 +43,7 @@ def test_tiny_run_writes_csv_json_and_figure(tiny_run: Path) -> None:
         assert int(row["k"]) == (1 if row["method"] == "cnn" else 2)
     assert {r["rooms"] for r in rows} == {"1", "1 0"}
     record = json.loads((tiny_run / "results.json").read_text())
-    assert record["provenance"]["git_commit"] and record["settings"]["rooms"] == [1, 0]
+    assert record["provenance"]["git_commit"] and record["settings"]["rooms"] == [[1], [0]]
     assert record["settings"]["classifier"]["lr"] == 5e-4  # the Montezuma preset
     assert record["settings"]["classifier"]["diversity_weight"] == 3e-4
     assert len(record["summary"]) == 6 and all(e["seeds"] == 1 for e in record["summary"])
@@ -114,7 +116,7 @@ def test_bad_rooms_give_one_line(tmp_path: Path, rooms: str, words: str) -> None
 
 
 @pytest.mark.parametrize("rooms, words", [((1, 8), "room 8 has no ladder"),
-                                          ((0, 1), "first room (0) has no ladder base"),
+                                          ((0, 1), "first step (0) has no ladder base"),
                                           ((1, 4, 1), "names a room twice")])
 def test_bad_room_orders(tmp_path: Path, rooms: tuple[int, ...], words: str) -> None:
     with pytest.raises(HypError) as info:
@@ -126,8 +128,8 @@ def test_bad_room_orders(tmp_path: Path, rooms: tuple[int, ...], words: str) -> 
 def test_bad_scale_and_method() -> None:
     with pytest.raises(HypError, match="unknown scale 'huge'"):
         run_montezuma_classifier(MontezumaClassifierConfig(scale="huge"))
-    with pytest.raises(HypError, match="unknown method 'dbat' for this experiment"):
-        run_montezuma_classifier(MontezumaClassifierConfig(methods=("dbat",)))
+    with pytest.raises(HypError, match="unknown method 'jtt' for this experiment"):
+        run_montezuma_classifier(MontezumaClassifierConfig(methods=("jtt",)))
 
 
 def test_member_scores() -> None:
@@ -143,3 +145,47 @@ def test_demo_scale_trains_a_fixed_number_of_steps() -> None:
     assert demo.cell_epochs(447, 64) * 7 >= demo.steps  # one room: 7 steps per epoch
     assert demo.cell_epochs(1367, 64) == 3
     assert replace(demo, epochs=4).cell_epochs(10, 64) == 4
+
+
+def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None:
+    config = check_config(MontezumaClassifierConfig())
+    assert config.steps() == PAPER_ROOM_STEPS and len(config.steps()) == 7
+    assert [s[-1] for s in PAPER_ROOM_STEPS] == [1, 6, 10, 9, 21, 19, 22]  # the positive rooms' order
+    assert sorted(r for s in PAPER_ROOM_STEPS for r in s) == sorted(LADDER_ROOMS)
+    assert SCALES["paper"].epochs == 130 and config.methods == ("cnn", "standard", "divdis")
+
+
+def test_room_steps_and_counts_give_the_cells() -> None:
+    config = check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), [0, 4, 10]), room_counts=(3, 1),
+                                                    seeds=(0,), methods=("dbat", "cnn")))
+    cells = grid(config)
+    assert [(c.n_rooms, c.method, c.rooms, c.added) for c in cells] == [
+        (1, "cnn", (1,), (1,)), (1, "dbat", (1,), (1,)),
+        (3, "cnn", (1, 2, 6, 0, 4, 10), (0, 4, 10)), (3, "dbat", (1, 2, 6, 0, 4, 10), (0, 4, 10))]
+    for counts in ((0,), (4,), (1, 1)):
+        with pytest.raises(HypError, match="give distinct step counts from 1 to 3"):
+            check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), (0, 4, 10)), room_counts=counts))
+    with pytest.raises(HypError, match="a room step names no room"):
+        check_config(MontezumaClassifierConfig(rooms=(1, ())))
+
+
+def test_weights_reach_the_classifier_and_dbat_sees_unlabeled_rooms(tiny_run: Path) -> None:
+    config = check_config(MontezumaClassifierConfig(out=tiny_run, **{**TINY, "methods": ("dbat",)},
+                                                    diversity_weight=0.5, marginal_weight=1.0))
+    classifier = _classifier_config(config, "divdis", 0, 1)
+    assert (classifier.diversity_weight, classifier.marginal_weight, classifier.members) == (0.5, 1.0, 2)
+    assert _classifier_config(check_config(MontezumaClassifierConfig()), "divdis", 0, 1).diversity_weight == 3e-4
+    data = training_data(collect_data(config), [1], "dbat")
+    assert data.unlabeled is not None and data.records[1]["rooms"] == [r for r in range(24) if r != 1]
+    assert training_data(collect_data(config), [1], "standard").unlabeled is None
+    with pytest.raises(HypError, match="diversity_weight must be a finite number >= 0"):
+        check_config(MontezumaClassifierConfig(diversity_weight=-1.0))
+
+
+def test_cli_reads_grouped_room_steps() -> None:
+    from hypcli.cli import format_room_steps, parse_room_steps
+
+    assert parse_room_steps("1,2+6,0+4+10") == (1, (2, 6), (0, 4, 10))
+    assert format_room_steps(PAPER_ROOM_STEPS) == "1,2+6,0+4+10,3+9,7+13+21,5+11+19,14+22"
+    with pytest.raises(HypError, match="cannot read rooms '1,2\\+x'"):
+        parse_room_steps("1,2+x")

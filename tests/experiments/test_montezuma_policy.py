@@ -48,7 +48,7 @@ def classifier_experiment(tmp_path_factory: pytest.TempPathFactory, ladder_climb
     obs, y = ladder_climb
     assert 0 < y.sum() < len(y)
     _write(folder / "run.json", {"format": "hypcli.experiments.montezuma_classifier",
-                                 "schema_version": 2, "status": "complete", "config": {"rooms": [1]}})
+                                 "schema_version": 3, "status": "complete", "config": {"rooms": [1]}})
     for method in ("cnn", "divdis"):
         cfg = resolve_config("montezuma", method=method, arch="small", epochs=1,
                              members=None if method == "cnn" else 2, subgoals=("ClimbDownLadder",))

@@ -53,7 +53,7 @@ def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: d
     """results.json of the two Montezuma experiments, one folder per seed: best-member
     balanced accuracy (at 1 room, at 2 rooms) and termination distance at one room."""
     for seed in (0, 1, 2):
-        cells = [{"method": m, "seed": seed, "n_rooms": n, "added_room": 1,
+        cells = [{"method": m, "seed": seed, "n_rooms": n, "added_rooms": [1],
                   "best_balanced_accuracy": acc[n - 1] + 0.005 * seed,
                   "best_accuracy": acc[n - 1], "unseen_best_balanced_accuracy": acc[n - 1]}
                  for m, acc in accuracy.items() for n in (1, 2)]
@@ -61,7 +61,7 @@ def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: d
         folder.mkdir(parents=True)
         (folder / "results.json").write_text(json.dumps({
             "format": "hypcli.experiments.montezuma_classifier", "seeds": [seed],
-            "settings": {"scale": "demo", "rooms": [1, 0], "eval_rooms": [1, 0]},
+            "settings": {"scale": "demo", "rooms": [[1], [0]], "eval_rooms": [1, 0]},
             "majority_accuracy": 0.8, "cells": cells}))
         pcells = [{"method": m, "seed": seed, "n_rooms": 1, "ladder": 0, "rooms": [1],
                    "executions": [{"distance": d + seed, "fired": True, "in_target_room": True}
