@@ -169,11 +169,13 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
     return path
 
 
-def make_figures(root: Path, out: Path, subgoal: str = "CollectRedKey",
+def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedKey",
                  method: str | None = None) -> tuple[list[Path], list[dict[str, Any]]]:
-    """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists."""
+    """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists. `root`
+    is a folder of agent runs, or a list of them."""
     check_names(subgoal, method)
-    runs = find_agent_runs(root)
+    runs = [run for folder in (root if isinstance(root, list) else [root])
+            for run in find_agent_runs(folder)]
     with_figure6 = method is not None or any(r["method"] in ("divdis", "standard") for r in runs)
     if with_figure6:  # refuse before anything is written
         figure6_run(runs, subgoal, method)

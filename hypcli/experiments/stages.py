@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import types
 import typing
 from collections.abc import Callable
@@ -256,9 +257,19 @@ def _build_run_agent(params: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 
 def _run_run_agent(config: dict[str, Any], folder: Path) -> Path:
+    """Train the cell's agent in its own folder, in place, so that its checkpoints survive a
+    kill; a folder left by a killed cell continues from its last checkpoint."""
     from hypcli.agent import AgentConfig, run_agent
+    from hypcli.agent.hierarchical import CHECKPOINT
+    from hypcli.runfolder import is_complete
 
-    return Path(run_agent(_rebuild(AgentConfig, config), show_progress=False))
+    cfg = _rebuild(AgentConfig, config)
+    if is_complete(folder):
+        return folder
+    killed = (folder / "checkpoint" / CHECKPOINT).is_file()
+    if not killed and folder.is_dir():
+        shutil.rmtree(folder)  # a start that left no checkpoint: begin again
+    return Path(run_agent(dataclasses.replace(cfg, force=False, resume=killed), show_progress=False))
 
 
 def _estimate_run_agent(config: dict[str, Any], inputs: Inputs) -> float:
@@ -292,15 +303,19 @@ def _build_plot_minigrid(params: dict[str, Any], folder: Path) -> dict[str, Any]
     if unknown:
         raise HypError(f"plot-minigrid: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
     if "runs" not in params:
-        raise HypError("plot-minigrid: 'runs' (the agent stage, e.g. {ref: agent, as: folder}) is required")
-    return {"runs": str(params["runs"]), "subgoal": params.get("subgoal", "CollectRedKey"),
-            "method": params.get("method")}
+        raise HypError("plot-minigrid: 'runs' (the agent stage, e.g. {ref: agent, as: folder}, or a "
+                       "list of them) is required")
+    runs = params["runs"]
+    return {"runs": [str(r) for r in runs] if isinstance(runs, list) else str(runs),
+            "subgoal": params.get("subgoal", "CollectRedKey"), "method": params.get("method")}
 
 
 def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
     from hypcli.experiments.plots import make_figures
 
-    make_figures(Path(config["runs"]), folder, subgoal=config["subgoal"], method=config["method"])
+    runs = config["runs"]
+    make_figures([Path(r) for r in runs] if isinstance(runs, list) else Path(runs), folder,
+                 subgoal=config["subgoal"], method=config["method"])
     return folder
 
 

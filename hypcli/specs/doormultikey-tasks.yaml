@@ -12,7 +12,7 @@ vars:
   steps: 100000
   preset: minigrid-cells
 axes:
-  method: [perfect, flat-dqn, flat-ppo, cnn, standard, divdis]
+  method: [perfect, flat-dqn, flat-ppo, cnn, standard, divdis]   # each stage takes its part
   task: [3, 4, 5, 6, 7, 8, 9]
   seed: [0, 1]
 stages:
@@ -53,25 +53,36 @@ stages:
       seed: 2
       task_seed: "{task}"
       steps: "{steps}"
-  - name: agent
+  - name: baselines           # perfect and the flat baselines, seed by seed: they run first
     type: run-agent
-    over: [method, task, seed]
+    over: [seed, method, task]
+    axes: {method: [perfect, flat-dqn, flat-ppo]}
     key: "{method}-t{task}-s{seed}"
     params:
       method: "{method}"
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
-      classifiers: {ref: classifiers, optional: true}   # none for perfect and the flat baselines
+  - name: agent               # the hierarchical agent over each method's hypotheses
+    type: run-agent
+    over: [seed, method, task]
+    axes: {method: [cnn, standard, divdis]}
+    key: "{method}-t{task}-s{seed}"
+    params:
+      method: "{method}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      classifiers: {ref: classifiers}
   - name: figures             # Figure 5, and Figure 6 for the door
     type: plot-minigrid
     params:
-      runs: {ref: agent, as: folder}
+      runs: [{ref: baselines, as: folder}, {ref: agent, as: folder}]
       subgoal: OpenRedDoor
   - name: figures-goal        # Figure 6 for the goal
     type: plot-minigrid
     params:
-      runs: {ref: agent, as: folder}
+      runs: [{ref: baselines, as: folder}, {ref: agent, as: folder}]
       subgoal: GoToGoal
   - name: report
     type: report

@@ -214,3 +214,36 @@ def test_spec_text_errors(tmp_path) -> None:
         parse_spec("stages: [{name: a, type: report}]", "x.yaml")
     with pytest.raises(HypError, match="no variable 'steps'"):
         parse_spec("runs: r\nstages: [{name: a, type: report}]", "x.yaml", overrides={"steps": 1})
+
+
+def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch) -> None:
+    """The sweep's run-agent cell trains in its own folder: a cell killed after its first
+    checkpoint keeps it there, and running the cell again ends with the records of a cell that
+    was never interrupted."""
+    from hypcli.agent import hierarchical
+    from hypcli.experiments.stages import STAGE_TYPES
+
+    stage = STAGE_TYPES["run-agent"]
+    params = {"method": "perfect", "task_seed": 3, "grid_size": 6, "steps": 1200, "timeout": 10,
+              "max_episode_steps": 50, "checkpoint_every": 400,
+              "dqn": {"replay_start_size": 100, "epsilon_decay_steps": 500}}
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    for folder in (whole, killed):
+        folder.mkdir()  # as the sweep does
+    stage.run(stage.build(params, whole), whole)
+
+    save = hierarchical.save_checkpoint
+
+    def save_then_die(agent, folder):
+        save(agent, folder)
+        raise SystemExit("killed")
+
+    monkeypatch.setattr(hierarchical, "save_checkpoint", save_then_die)
+    with pytest.raises(SystemExit):
+        stage.run(stage.build(params, killed), killed)
+    monkeypatch.setattr(hierarchical, "save_checkpoint", save)
+    assert json.loads((killed / "run.json").read_text())["status"] == "training"
+    assert (killed / "checkpoint" / "agent.pkl").is_file()
+    stage.run(stage.build(params, killed), killed)
+    assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
+    assert stage.run(stage.build(params, killed), killed) == killed  # complete: left as it is
