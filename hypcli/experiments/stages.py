@@ -418,7 +418,7 @@ STAGE_TYPES: dict[str, StageType] = {s.name: s for s in (
     StageType("train-options", "hyp train-options: DQN options in one task",
               _build_train_options, _run_train_options, _estimate_train_options),
     StageType("run-agent", "hyp run-agent: the agent (or a flat baseline) on one task",
-              _build_run_agent, _run_run_agent, _estimate_run_agent),
+              _build_run_agent, _run_run_agent, _estimate_run_agent, resumable=True),
     StageType("eval-classifiers", "hyp eval-classifiers: member accuracies on held-out data",
               _build_eval_classifiers, _run_eval_classifiers, _seconds(30.0)),
     StageType("plot-minigrid", "hyp plot: Figures 5 and 6 from the agent runs",

@@ -218,20 +218,24 @@ def test_spec_text_errors(tmp_path) -> None:
 
 def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch) -> None:
     """The sweep's run-agent cell trains in its own folder: a cell killed after its first
-    checkpoint keeps it there, and running the cell again ends with the records of a cell that
-    was never interrupted."""
+    checkpoint keeps it there, and running the cell again continues from it and ends with the
+    records of a cell that was never interrupted."""
     from hypcli.agent import hierarchical
     from hypcli.experiments.stages import STAGE_TYPES
+    from hypcli.experiments.sweep import execute_cell
 
     stage = STAGE_TYPES["run-agent"]
     params = {"method": "perfect", "task_seed": 3, "grid_size": 6, "steps": 1200, "timeout": 10,
               "max_episode_steps": 50, "checkpoint_every": 400,
               "dqn": {"replay_start_size": 100, "epsilon_decay_steps": 500}}
-    whole, killed = tmp_path / "whole", tmp_path / "killed"
-    for folder in (whole, killed):
-        folder.mkdir()  # as the sweep does
-    stage.run(stage.build(params, whole), whole)
 
+    def job(name: str) -> dict:
+        folder = tmp_path / "runs" / "agent" / name
+        return {"id": f"agent/{name}", "type": "run-agent", "folder": str(folder),
+                "runs": str(tmp_path / "runs"), "digest": name, "cwd": str(tmp_path),
+                "config": stage.build(params, folder)}
+
+    execute_cell(job("whole"), None)
     save = hierarchical.save_checkpoint
 
     def save_then_die(agent, folder):
@@ -240,10 +244,15 @@ def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch
 
     monkeypatch.setattr(hierarchical, "save_checkpoint", save_then_die)
     with pytest.raises(SystemExit):
-        stage.run(stage.build(params, killed), killed)
+        execute_cell(job("killed"), None)
     monkeypatch.setattr(hierarchical, "save_checkpoint", save)
+    killed, whole = tmp_path / "runs" / "agent" / "killed", tmp_path / "runs" / "agent" / "whole"
     assert json.loads((killed / "run.json").read_text())["status"] == "training"
     assert (killed / "checkpoint" / "agent.pkl").is_file()
-    stage.run(stage.build(params, killed), killed)
+    loaded = []
+    load = hierarchical.load_checkpoint
+    monkeypatch.setattr(hierarchical, "load_checkpoint", lambda folder: loaded.append(folder) or load(folder))
+    execute_cell(job("killed"), None)
+    assert loaded == [killed]  # continued, not started over
     assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
-    assert stage.run(stage.build(params, killed), killed) == killed  # complete: left as it is
+    assert stage.run(job("killed")["config"], killed) == killed  # complete: left as it is
