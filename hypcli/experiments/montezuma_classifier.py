@@ -105,6 +105,13 @@ SCALES: dict[str, Scale] = {
                   eval=Collection(offset=6, placement_steps=2, explore_episodes=3, explore_steps=20),
                   unlabeled=Collection(offset=4, placement_steps=2, explore_episodes=4,
                                        explore_steps=20)),
+    # The diversity study: the demo's network and data, 5x its training (300 gradient steps
+    # per cell), so that one room is learned at all.
+    "study": Scale(arch="small", epochs=None, steps=300,
+                   train=Collection(offset=6, placement_steps=3, explore_episodes=4, explore_steps=25),
+                   eval=Collection(offset=6, placement_steps=2, explore_episodes=3, explore_steps=20),
+                   unlabeled=Collection(offset=4, placement_steps=2, explore_episodes=4,
+                                        explore_steps=20)),
 }
 
 
@@ -116,7 +123,7 @@ class MontezumaClassifierConfig:
     out: Path = Path("runs/montezuma-classifier")
     """Run folder (resumed if it exists)."""
     scale: str = "demo"
-    """demo (~10 min on 2 CPU cores) or paper."""
+    """demo (~10 min on 2 CPU cores), study (the diversity study's) or paper."""
     seeds: tuple[int, ...] = (0, 1, 2)
     """Classifier seeds."""
     methods: tuple[str, ...] = DEFAULT_METHODS

@@ -183,3 +183,45 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
                  f"base in room {spec.base_room} ({seen}), {n_rooms} training room(s)", fontsize=10)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     return save_png(fig, out, dpi=120)
+
+
+def diversity_figure(rows: list[dict[str, Any]], out: Path) -> Path:
+    """The diversity study: best-member balanced accuracy (mean ± s.e. over seeds) against the
+    diversity weight, one panel per step count; cnn and standard as horizontal bands."""
+    counts = sorted({r["n_rooms"] for r in rows})
+    fig, axes = plt.subplots(1, len(counts), figsize=(5.6 * len(counts), 4.2), squeeze=False)
+    lines = {"divdis, marginal 0": ("divdis", 0.0), "divdis, marginal 1": ("divdis", 1.0),
+             "D-BAT": ("dbat", None)}
+    for ax, n_rooms in zip(axes[0], counts):
+        here = [r for r in rows if r["n_rooms"] == n_rooms]
+        for method in ("cnn", "standard"):
+            for r in (r for r in here if r["method"] == method):
+                colour = STYLE[method][0]
+                ax.axhline(r["mean"], color=colour, linewidth=1.5, label=f"{LABEL[method]} ({r['seeds']} seeds)")
+                se = r["se"] if np.isfinite(r["se"]) else 0.0
+                ax.axhspan(r["mean"] - se, r["mean"] + se, color=colour, alpha=0.15, linewidth=0)
+        for name, (method, marginal) in lines.items():
+            points = sorted((r for r in here if r["method"] == method
+                             and (marginal is None or r["marginal_weight"] == marginal)),
+                            key=lambda r: r["diversity_weight"])
+            if not points:
+                continue
+            x = np.array([r["diversity_weight"] for r in points])
+            mean = np.array([r["mean"] for r in points])
+            se = np.nan_to_num(np.array([r["se"] for r in points]))
+            colour, marker = STYLE[method]
+            style = "--" if marginal else "-"
+            ax.errorbar(x, mean, yerr=se, color=colour, marker=marker, linestyle=style, capsize=3,
+                        label=name)
+        ax.set_xscale("symlog", linthresh=1e-4)
+        ax.axhline(0.5, color="black", linestyle=":", linewidth=1)
+        ax.set_xlabel("diversity weight (0, then log scale)")
+        ax.set_ylabel("best-member balanced accuracy")
+        ax.set_title(f"after {n_rooms} room step(s)", fontsize=10)
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle("ClimbDownLadder: does diversity give the ensembles' best member an edge?",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    return save_png(fig, out, dpi=120)

@@ -10,6 +10,8 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
 - Figure 2, one room: the CNN's best-member balanced accuracy is within CHANCE_BAND of chance
   (0.5), and the better ensemble's best member is at least CLEAR_GAP above the CNN.
 - Figure 2, more rooms: at the largest room count, the methods' means lie within CONVERGED.
+- Diversity study (when one was run): the best ensemble setting's best member is at least
+  CLEAR_GAP above the CNN at one room step.
 - Figure 3: at one room, DivDis's mean termination distance is at most HALVED x the CNN's.
 - Figure 5 (final mean reward, last 10% of episodes): perfect reaches SOLVED (the claim
   presumes it solves the task); divdis and standard are each within NEAR of perfect; cnn is
@@ -176,6 +178,34 @@ def figure2_rows(results: dict[str, Any] | None) -> list[Row]:
         rows.append(Row("Figure 2, more rooms", paper2, "only one room count was run", "not run",
                         crit2))
     return rows
+
+
+def diversity_row(root: Path) -> tuple[Row, Path] | None:
+    """The diversity study's verdict at one room step, when a study lies under `root`."""
+    from hypcli.experiments.montezuma_diversity import FORMAT
+
+    for path in sorted(root.rglob("diversity.json")):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if not isinstance(record, dict) or record.get("format") != FORMAT:
+            continue
+        paper = ("Figure 2 (diversity study): some diversity setting gives the ensemble's best "
+                 "member a clear edge over the CNN at one room.")
+        crit = (f"the best ensemble setting's best member at least {CLEAR_GAP} above cnn at one "
+                f"room step (mean over seeds of the per-seed difference)")
+        best = record.get("best_one_room")
+        settings = sorted({r["setting"] for r in record["rows"] if r["method"] != "cnn"})
+        if best is None:
+            return Row("Diversity study, one room", paper, "no cnn cells to compare with",
+                       "not run", crit), path
+        text = (f"best of {len(settings)} ensemble settings: {best['setting']}, "
+                f"{best['mean']:.3f} ± {best['se']:.3f}, {best['advantage_mean']:+.3f} ± "
+                f"{best['advantage_se']:.3f} over cnn ({best['advantage_seeds']} seeds)")
+        return Row("Diversity study, one room", paper, text,
+                   verdict(best["advantage_mean"] >= CLEAR_GAP), crit), path
+    return None
 
 
 def _seed_distance(cells: list[dict[str, Any]], method: str, seed: int) -> float:
@@ -359,6 +389,12 @@ def write_report(root: Path, out: Path) -> Path:
     policy = pooled_results(root, POLICY_FORMAT)
     rows = [*figure2_rows(classifier), figure3_row(policy), *figure5_rows(runs), figure6_row(runs)]
     figures = _figures(root, out, runs, classifier, policy)
+    study = diversity_row(root)
+    if study is not None:
+        rows.insert(2, study[0])
+        if (study[1].parent / "diversity.png").is_file():
+            shutil.copyfile(study[1].parent / "diversity.png", out / "diversity.png")
+            figures.append(("Diversity study: best member against the diversity weight", "diversity.png"))
     lines = ["# hypcli report: the paper's claims, checked", "",
              *_header(root, sweep_records(root), out), "",
              "| claim | the paper | our measurement (mean ± standard error) | verdict |",

@@ -390,6 +390,23 @@ def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
     return options * steps / RATES["montezuma_option_steps_per_s"]
 
 
+def _build_montezuma_diversity(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+    unknown = sorted(set(params) - {"runs"})
+    if unknown:
+        raise HypError(f"montezuma-diversity: unknown parameter '{unknown[0]}' (known: runs)")
+    runs = params.get("runs")
+    if not runs:
+        raise HypError("montezuma-diversity: 'runs' (the classifier stages, e.g. "
+                       "[{ref: divdis, as: folder}, ...]) is required")
+    return {"runs": [str(r) for r in (runs if isinstance(runs, list) else [runs])]}
+
+
+def _run_montezuma_diversity(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.montezuma_diversity import write_study
+
+    return write_study([Path(r) for r in config["runs"]], folder)
+
+
 # -- the report -------------------------------------------------------------------------------------
 
 def _build_report(params: dict[str, Any], folder: Path) -> dict[str, Any]:
@@ -429,6 +446,8 @@ STAGE_TYPES: dict[str, StageType] = {s.name: s for s in (
     StageType("montezuma-policy", "hyp montezuma-policy: Figures 3 and 4",
               _build_montezuma_policy, _run_montezuma_policy, _estimate_montezuma_policy,
               resumable=True),
+    StageType("montezuma-diversity", "the diversity study: best member against cnn per setting",
+              _build_montezuma_diversity, _run_montezuma_diversity, _seconds(10.0), aggregate=True),
     StageType("report", "hyp report: report.md, each claim of the paper checked",
               _build_report, _run_report, _seconds(20.0), aggregate=True),
 )}
