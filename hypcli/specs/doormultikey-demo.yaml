@@ -1,4 +1,4 @@
-# DoorMultiKey at demo scale: 2 seeds (tasks 3 and 4), the small-CNN classifier preset.
+# DoorMultiKey at demo scale: 2 seeds (tasks 3 and 4), the `minigrid-cells` classifier preset (pooled over grid cells; the small-CNN `minigrid-demo` is still runnable with --set preset=minigrid-demo).
 # Run: hyp sweep doormultikey-demo   (hyp sweep doormultikey-demo --dry-run lists the cells and their cost)
 # Options are not pretrained: they learn inside the agent, so every method gets the same
 # env-step budget, {steps}. Agent settings other than method, seed, task and steps are
@@ -7,7 +7,7 @@ name: doormultikey-demo
 runs: runs/minigrid-demo
 vars:
   steps: 60000              # env steps per agent run, every method
-  preset: minigrid-demo     # classifier preset (hypcli/presets/)
+  preset: minigrid-cells    # classifier preset (hypcli/presets/): the one that transfers
 axes:
   seed: [0, 1]
   method: [perfect, cnn, standard, divdis, flat-dqn, flat-ppo]

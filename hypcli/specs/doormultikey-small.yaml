@@ -7,7 +7,7 @@ name: doormultikey-small
 runs: runs/minigrid-small
 vars:
   steps: 150000              # env steps per agent run, every method
-  preset: minigrid-demo     # classifier preset (hypcli/presets/)
+  preset: minigrid-cells    # classifier preset (hypcli/presets/): the one that transfers
 axes:
   seed: [0, 1, 2, 3, 4, 5, 6]
   method: [perfect, cnn, standard, divdis, flat-dqn, flat-ppo]
