@@ -164,3 +164,15 @@ def sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def find_records(root: Path, name: str, fmt: str) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """Every JSON file called `name` under `root` whose "format" is `fmt`, parsed, in path
+    order; files that cannot be read, or hold something else, are skipped."""
+    for path in sorted(Path(root).rglob(name)):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(record, dict) and record.get("format") == fmt:
+            yield path, record

@@ -14,14 +14,13 @@ diversity.png.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hypcli.errors import HypError
-from hypcli.provenance import provenance, write_csv, write_json
+from hypcli.provenance import find_records, provenance, write_csv, write_json
 
 FORMAT = "hypcli.experiments.montezuma_diversity"
 CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
@@ -44,13 +43,7 @@ def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
     """Every finished cell of the classifier experiments under `folders`, with its setting."""
     cells, sources = [], []
     for folder in folders:
-        for path in sorted(Path(folder).rglob("results.json")):
-            try:
-                record = json.loads(path.read_text())
-            except (OSError, ValueError):
-                continue
-            if not isinstance(record, dict) or record.get("format") != CLASSIFIER_FORMAT:
-                continue
+        for path, record in find_records(folder, "results.json", CLASSIFIER_FORMAT):
             classifier = record["settings"]["classifier"]
             sources.append(str(path))
             for cell in record["cells"]:

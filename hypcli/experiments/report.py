@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from hypcli.errors import HypError
-from hypcli.provenance import provenance, write_json, write_text
+from hypcli.provenance import find_records, provenance, write_json, write_text
 
 CHANCE_BAND = 0.05
 CLEAR_GAP = 0.05
@@ -93,13 +93,7 @@ def pooled_results(root: Path, fmt_name: str) -> dict[str, Any] | None:
     """The results.json records of one experiment under `root`, pooled over folders with the
     same settings (the group with the most cells); None when there is none."""
     groups: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
-    for path in sorted(root.rglob("results.json")):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if not isinstance(record, dict) or record.get("format") != fmt_name:
-            continue
+    for path, record in find_records(root, "results.json", fmt_name):
         settings = dict(record.get("settings", {}))
         settings.pop("seeds", None)
         settings.pop("classifiers", None)  # the policy's classifier folder differs per seed
@@ -184,13 +178,7 @@ def diversity_row(root: Path) -> tuple[Row, Path] | None:
     """The diversity study's verdict at one room step, when a study lies under `root`."""
     from hypcli.experiments.montezuma_diversity import FORMAT
 
-    for path in sorted(root.rglob("diversity.json")):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if not isinstance(record, dict) or record.get("format") != FORMAT:
-            continue
+    for path, record in find_records(root, "diversity.json", FORMAT):
         paper = ("Figure 2 (diversity study): some diversity setting gives the ensemble's best "
                  "member a clear edge over the CNN at one room.")
         crit = (f"the best ensemble setting's best member at least {CLEAR_GAP} above cnn at one "
