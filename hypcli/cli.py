@@ -22,6 +22,7 @@ from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
 from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
+from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
 from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, field_type, given, option
@@ -459,20 +460,16 @@ def montezuma_classifier_cmd(
 
 @app.command("montezuma-policy")
 def montezuma_policy_cmd(
-    scale: Annotated[str, typer.Option(help="demo (~10 min on 2 CPU cores) or paper.")] = "demo",
-    classifiers: Annotated[Path, typer.Option(help="Run folder of `hyp montezuma-classifier`.")] =
-        Path("runs/montezuma-classifier"),
-    out_path: Annotated[Path, typer.Option("--out", help="Run folder (resumed if it exists).")] =
-        Path("runs/montezuma-policy"),
-    seeds: Annotated[Optional[str], typer.Option(help="Classifier seeds: '0', '1,2' or '0-2' "
-                                                      "(default: the scale's).")] = None,
-    methods: Annotated[Optional[str], typer.Option(help="Comma-separated subset of "
-                                                        "cnn,standard,divdis.")] = None,
-    steps: Annotated[Optional[int], typer.Option(min=1, help="DQN steps per option, overriding "
-                                                             "the scale's.")] = None,
-    executions: Annotated[Optional[int], typer.Option(min=1, help="Executions per option.")] = None,
-    threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    force: Annotated[bool, typer.Option("--force", help="Discard the run in --out and start over.")] = False,
+    scale: str = option(MontezumaPolicyConfig, "scale"),
+    classifiers: Path = option(MontezumaPolicyConfig, "classifiers"),
+    out_path: Path = option(MontezumaPolicyConfig, "out", "--out"),
+    seeds: Optional[str] = option(MontezumaPolicyConfig, "seeds", omitted="the scale's"),
+    methods: Optional[str] = option(MontezumaPolicyConfig, "methods",
+                                    omitted="every method of the classifier experiment"),
+    steps: Optional[int] = option(MontezumaPolicyConfig, "steps", lo=1),
+    executions: Optional[int] = option(MontezumaPolicyConfig, "executions", lo=1),
+    threads: int = option(MontezumaPolicyConfig, "threads", lo=1),
+    force: bool = option(MontezumaPolicyConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Figures 3 and 4: DQN options from every ladder top, terminated by each method's best member."""
@@ -480,7 +477,7 @@ def montezuma_policy_cmd(
 
     from rich.table import Table
 
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_montezuma_policy
+    from hypcli.experiments.montezuma_policy import run_montezuma_policy
 
     config = MontezumaPolicyConfig(
         classifiers=classifiers, out=out_path, scale=scale,

@@ -20,6 +20,7 @@ from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
 from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
+from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
 from hypcli.options import DQNConfig, TrainOptionsConfig
 from hypcli.settings import build, default, field_docs, help_text, option
 
@@ -32,6 +33,7 @@ CONFIGS = {
     "train-options": (TrainOptionsConfig, DQNConfig),
     "run-agent": (AgentConfig, DQNConfig),
     "montezuma-classifier": (MontezumaClassifierConfig,),
+    "montezuma-policy": (MontezumaPolicyConfig,),
 }
 """The commands whose options stand for config fields, and the configs they stand for."""
 

@@ -105,28 +105,38 @@ SCALES: dict[str, PolicyScale] = {
 
 @dataclass
 class MontezumaPolicyConfig:
-    """One policy experiment: a scale, the classifier experiment it reads, seeds, a folder.
-
-    `seeds` / `methods` None take the scale's seeds (else every seed) / every method of the
-    classifier experiment. `steps`,
-    `executions`, `room_counts`, `ladders` and `max_episode_steps` override the scale (the
-    tests use them to stay tiny).
-    """
+    """One policy experiment (Figures 3 and 4): a scale, the classifier experiment it reads,
+    seeds, a folder. `steps`, `executions`, `room_counts`, `ladders` and `max_episode_steps`
+    override the scale (the tests use them to stay tiny)."""
 
     classifiers: Path = Path("runs/montezuma-classifier")
+    """Run folder of `hyp montezuma-classifier`."""
     out: Path = Path("runs/montezuma-policy")
+    """Run folder (resumed if it exists)."""
     scale: str = "demo"
+    """demo (~10 min on 2 CPU cores) or paper."""
     seeds: tuple[int, ...] | None = None
+    """Classifier seeds; none given: the scale's, else every seed of the classifier experiment."""
     methods: tuple[str, ...] | None = None
+    """Methods, a subset of cnn, standard and divdis."""
     steps: int | None = None
+    """DQN steps per option, overriding the scale's."""
     executions: int | None = None
+    """Executions per option, overriding the scale's."""
     room_counts: tuple[int, ...] | None = None
+    """Room step counts whose classifiers become options, overriding the scale's."""
     ladders: tuple[int, ...] | None = None
+    """Ladder tops the options start from (indices into LADDERS), overriding the scale's."""
     max_episode_steps: int | None = None
+    """Step limit of one execution, overriding the scale's."""
     figure4_ladder: int | None = None
+    """The ladder Figure 4 shows (default: the first)."""
     threads: int = 1
+    """torch threads."""
     force: bool = False
+    """Discard the run in the folder and start over."""
     show_progress: bool = True
+    """Show progress bars."""
 
     def resolved_scale(self) -> PolicyScale:
         scale = known(SCALES, self.scale, "scale")
