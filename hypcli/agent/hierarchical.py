@@ -37,7 +37,7 @@ from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.exploration import FrontierExplorer, count_key
 from hypcli.options.frames import GridFrames
-from hypcli.options.learning import LEARNING, act_exploring
+from hypcli.options.learning import LEARNING, RewardHeldEpsilonGreedy, act_exploring
 from hypcli.options.networks import MaskedPolicyValue, grid_of
 from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
 from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
@@ -282,6 +282,9 @@ class HierarchicalAgent:
         self.obs = self.observation(ex.state)  # what the controller sees at the next decision too
         self.controller.observe(self.obs, ex.task_reward, ex.task_terminated,
                                 ex.task_truncated or self.step >= total_steps)
+        if ex.task_reward > 0 and isinstance(getattr(self.controller, "explorer", None),
+                                             RewardHeldEpsilonGreedy):
+            self.controller.explorer.rewarded(self.controller.t)
         self.state = ex.state
         if not (ex.task_terminated or ex.task_truncated):
             return False

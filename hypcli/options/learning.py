@@ -22,7 +22,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -63,8 +63,48 @@ class RandomAction:
         return int(np.random.randint(self.n_actions))
 
 
+class RewardHeldEpsilonGreedy:
+    """Epsilon-greedy whose linear decay starts only once its learner has been rewarded.
+
+    pfrl's `LinearDecayEpsilonGreedy` decays from the learner's first step. An option whose
+    subgoal lies beyond the door spends its exploration while the door is still locked, and is
+    nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
+    subgoal (GoToGoal on tasks 3 and 5 with seed 2; README, "Where the option agent stands").
+    Here epsilon stays at its start until `rewarded(t)` is first called and then decays over the
+    steps since. The draws are pfrl's: one `np.random.rand()` per action.
+    """
+
+    def __init__(self, start_epsilon: float, end_epsilon: float, decay_steps: int,
+                 random_action_func: Callable[[], int]) -> None:
+        self.start_epsilon, self.end_epsilon, self.decay_steps = start_epsilon, end_epsilon, decay_steps
+        self.random_action_func = random_action_func
+        self.epsilon = start_epsilon
+        self.rewarded_at: int | None = None
+
+    def rewarded(self, t: int) -> None:
+        """The learner was rewarded at its step `t`; the first call starts the decay."""
+        if self.rewarded_at is None:
+            self.rewarded_at = int(t)
+
+    def compute_epsilon(self, t: int) -> float:
+        if self.rewarded_at is None:
+            return self.start_epsilon
+        t -= self.rewarded_at
+        if t > self.decay_steps:
+            return self.end_epsilon
+        return self.start_epsilon + (self.end_epsilon - self.start_epsilon) * (t / self.decay_steps)
+
+    def select_action(self, t: int, greedy_action_func: Callable[[], int], action_value: Any = None) -> int:
+        self.epsilon = self.compute_epsilon(t)
+        return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
+
+
 def epsilon_greedy(config, n_actions: int):
-    """pfrl's linear epsilon decay with the DQN config's schedule."""
+    """The DQN config's linear epsilon decay: pfrl's, or with `epsilon_from_reward` one that
+    starts at the first reward."""
+    if config.epsilon_from_reward:
+        return RewardHeldEpsilonGreedy(config.epsilon_start, config.epsilon_end,
+                                       config.epsilon_decay_steps, RandomAction(n_actions))
     pfrl = import_pfrl()
     return pfrl.explorers.LinearDecayEpsilonGreedy(
         config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
@@ -100,7 +140,10 @@ class SeparateDQNs:
     def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
                 holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None:
         done = bool(fires[index]) or terminated
-        self.agents[index].observe(next_state, 1.0 if fires[index] else bonus, done, cut)
+        agent = self.agents[index]
+        agent.observe(next_state, 1.0 if fires[index] else bonus, done, cut)
+        if fires[index] and isinstance(agent.explorer, RewardHeldEpsilonGreedy):
+            agent.explorer.rewarded(agent.t)
 
     def save(self, directory: Path) -> None:
         for i, agent in enumerate(self.agents):
@@ -177,6 +220,9 @@ class IntraOptionDQN:
                            holds=np.array(holds, dtype=bool), fires=np.array(fires, dtype=bool))
         self.option_steps[index] += 1
         self.transitions += 1
+        if self.config.epsilon_from_reward:  # every option whose subgoal this step reached
+            for j in np.flatnonzero(np.asarray(fires) & ~np.asarray(holds)):
+                self.explorers[j].rewarded(self.option_steps[j])
         cfg = self.config
         if len(self.replay) >= cfg.replay_start_size and self.transitions % cfg.update_interval == 0:
             self.update()

@@ -87,6 +87,9 @@ class DQNConfig:
     exploration: str = "frontier"
     """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
     action of a counted state) or uniform."""
+    epsilon_from_reward: bool = False
+    """Start an option's epsilon decay only once it is first rewarded (its subgoal reached by a
+    step it learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:

@@ -142,3 +142,66 @@ def test_option_set_save_load_resumes_identically(tmp_path: Path, learning: str)
     fresh.load(tmp_path / "snap")
     pfrl.utils.set_random_seed(1)
     assert run(fresh, 300) == after_original
+
+
+def test_epsilon_from_reward_holds_until_the_first_reward() -> None:
+    """With `epsilon_from_reward` an option's epsilon stays at its start until a step reaches its
+    subgoal (from a state where it did not hold), then decays over its own steps from there;
+    without it, pfrl's decay runs from the first step."""
+    from hypcli.options.learning import RewardHeldEpsilonGreedy
+
+    env = DoorMultiKeyEnv(task_seed=3)
+    env.reset(seed=3)
+    config = DQNConfig(epsilon_decay_steps=100, replay_start_size=10_000, epsilon_from_reward=True)
+    learner = two_options(env, "intra", config).learner
+    assert all(isinstance(e, RewardHeldEpsilonGreedy) for e in learner.explorers)
+    state = env.get_state()
+    step = lambda index, fires, holds=(False, False): learner.observe(  # noqa: E731
+        index, state, 0, state, np.array(holds), np.array(fires), 0.0, False, False)
+    for _ in range(50):
+        step(0, (False, False))
+    step(0, (False, True), holds=(False, True))  # GoToGoal held already: no reward for it
+    assert [e.compute_epsilon(s) for e, s in zip(learner.explorers, learner.option_steps)] == [1.0, 1.0]
+    step(0, (False, True))  # option 0 ran, option 1 reached its subgoal: option 1 is rewarded
+    assert learner.explorers[0].rewarded_at is None and learner.explorers[1].rewarded_at == 0
+    for _ in range(5):
+        step(1, (False, False))
+    assert learner.explorers[0].compute_epsilon(int(learner.option_steps[0])) == 1.0
+    assert learner.explorers[1].compute_epsilon(int(learner.option_steps[1])) == pytest.approx(1 - 0.99 * 5 / 100)
+    plain = two_options(env, "intra", DQNConfig(epsilon_decay_steps=100)).learner.explorers[0]
+    assert type(plain).__name__ == "LinearDecayEpsilonGreedy" and plain.compute_epsilon(50) == pytest.approx(0.505)
+    held = RewardHeldEpsilonGreedy(1.0, 0.0, 10, lambda: 7)
+    held.rewarded(3)
+    held.rewarded(5)  # only the first reward starts the decay
+    assert held.compute_epsilon(8) == pytest.approx(0.5) and held.compute_epsilon(20) == 0.0
+    np.random.seed(0)
+    draws = np.random.rand(20) < 0.5
+    np.random.seed(0)
+    assert [held.select_action(8, lambda: 1) for _ in range(20)] == [7 if d else 1 for d in draws]
+
+
+def test_epsilon_from_reward_for_separate_dqns_and_the_flat_dqn() -> None:
+    """Separate DQNs start an option's decay at its own first reward; the flat DQN at the
+    first task reward."""
+    from hypcli.agent import AgentConfig, HierarchicalAgent
+
+    env = DoorMultiKeyEnv(task_seed=3)
+    env.reset(seed=3)
+    config = DQNConfig(epsilon_decay_steps=100, replay_start_size=10_000, epsilon_from_reward=True)
+    learner = two_options(env, "separate", config).learner
+    state = env.get_state()
+    for fires in ((False, False), (True, False), (True, False)):
+        learner.act(0, state, explore=True)
+        learner.observe(0, state, 0, state, np.zeros(2, bool), np.array(fires), 0.0, False, False)
+    assert [a.explorer.rewarded_at for a in learner.agents] == [2, None]
+
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=60)
+    env.reset(seed=3)
+    agent = HierarchicalAgent(AgentConfig(method="flat-dqn", out=Path("unused"), task_seed=3, grid_size=6,
+                                          steps=4000, max_episode_steps=60, dqn=config), env)
+    agent.train(4000, show_progress=False)
+    rewarded = [e[0] for e in agent.records.episodes if e[1] > 0]
+    assert rewarded, "no episode reached the goal; pick a longer run"
+    assert agent.controller.explorer.rewarded_at is not None
+    assert agent.controller.explorer.rewarded_at <= rewarded[0]
