@@ -150,7 +150,7 @@ class MontezumaClassifierConfig:
     show_progress: bool = True
     """Show progress bars."""
 
-    def steps(self) -> tuple[tuple[int, ...], ...]:
+    def room_steps(self) -> tuple[tuple[int, ...], ...]:
         """`rooms` as one tuple of rooms per step."""
         return tuple(tuple(r) if isinstance(r, (list, tuple)) else (r,) for r in self.rooms)
 
@@ -168,7 +168,7 @@ class MontezumaClassifierConfig:
 def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig:
     """Validate every field; bad input raises a one-line HypError."""
     config.resolved_scale()
-    steps = tuple(tuple(check_room(r) for r in step) for step in config.steps())
+    steps = tuple(tuple(check_room(r) for r in step) for step in config.room_steps())
     if not steps or not all(steps):
         raise HypError("no rooms given" if not steps else "a room step names no room")
     rooms = tuple(r for step in steps for r in step)
@@ -223,7 +223,7 @@ def settings(config: MontezumaClassifierConfig) -> dict[str, Any]:
     classifier = _classifier_config(config, "divdis", 0, 1).to_dict()
     for key in ("method", "seed", "subgoals", "threads", "epochs"):
         classifier.pop(key)
-    return {"scale": config.scale, "rooms": [list(step) for step in config.steps()],
+    return {"scale": config.scale, "rooms": [list(step) for step in config.room_steps()],
             "room_counts": list(config.counts()), "eval_rooms": list(LADDER_ROOMS),
             "classifier": classifier, "epochs": scale.epochs, "steps": scale.steps,
             "threshold": THRESHOLD,
@@ -248,7 +248,7 @@ def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int
 def _datasets(config: MontezumaClassifierConfig) -> dict[str, tuple[list[int], bool, Collection, int]]:
     """name -> (rooms, unlabeled, density, collection seed) of the three datasets."""
     scale = config.resolved_scale()
-    rooms = [r for step in config.steps() for r in step]
+    rooms = [r for step in config.room_steps() for r in step]
     return {"train": (rooms, False, scale.train, TRAIN_SEED),
             "eval": (list(LADDER_ROOMS), False, scale.eval, EVAL_SEED),
             "unlabeled": (list(range(NUM_ROOMS)), True, scale.unlabeled, UNLABELED_SEED)}
@@ -382,7 +382,7 @@ class Cell:
 
 def grid(config: MontezumaClassifierConfig) -> list[Cell]:
     """Every cell, step count outermost (so a partial run has whole step counts first)."""
-    steps = config.steps()
+    steps = config.room_steps()
     return [Cell(method, seed, n, tuple(r for step in steps[:n] for r in step), steps[n - 1])
             for n in config.counts() for seed in config.seeds for method in config.methods]
 

@@ -347,7 +347,7 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     collected = dataset_states(cfg)
     seconds = sum(collected.values()) / RATES["montezuma_collect_states_per_s"]
     eval_states = collected["eval"]
-    steps = cfg.steps()
+    steps = cfg.room_steps()
     per_room = collected["train"] / sum(len(step) for step in steps)
     for n in cfg.counts():
         states = per_room * sum(len(step) for step in steps[:n])

@@ -149,7 +149,7 @@ def test_demo_scale_trains_a_fixed_number_of_steps() -> None:
 
 def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None:
     config = check_config(MontezumaClassifierConfig())
-    assert config.steps() == PAPER_ROOM_STEPS and len(config.steps()) == 7
+    assert config.room_steps() == PAPER_ROOM_STEPS and len(config.room_steps()) == 7
     assert [s[-1] for s in PAPER_ROOM_STEPS] == [1, 6, 10, 9, 21, 19, 22]  # the positive rooms' order
     assert sorted(r for s in PAPER_ROOM_STEPS for r in s) == sorted(LADDER_ROOMS)
     assert SCALES["paper"].epochs == 130 and config.methods == ("cnn", "standard", "divdis")
