@@ -40,13 +40,19 @@ class OptionEnv(Protocol):
 
 @dataclass
 class DQNConfig:
-    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for two deviations.
+    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations.
 
     Exploration: the random branch of epsilon-greedy is the `FrontierExplorer` over poses,
     not a uniform action (`exploration="uniform"` is the paper's). With ground-truth options
     on task 5 (seed 0, 40k steps) uniform actions never opened the door; the frontier
     explorer opened it 95 times and the agent reached a mean reward of 0.83 (README, "How
     options explore").
+
+    Epsilon decays from an option's first reward, not from its first step
+    (`epsilon_from_reward`; the paper's is False). Ground-truth options, seed 2, 100k steps:
+    on tasks 3, 5 and 8 GoToGoal's epsilon had decayed before the door first opened, and the
+    agent ended at 0.100, 0.595 and 0.000; with the decay held until the first reward, tasks 3
+    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands").
 
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
     which pfrl requires. The nearest legal value, 8, is not sound here: so short an
@@ -87,7 +93,7 @@ class DQNConfig:
     exploration: str = "frontier"
     """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
     action of a counted state) or uniform."""
-    epsilon_from_reward: bool = False
+    epsilon_from_reward: bool = True
     """Start an option's epsilon decay only once it is first rewarded (its subgoal reached by a
     step it learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
 
@@ -100,10 +106,11 @@ class DQNConfig:
     @classmethod
     def preset(cls, domain: str) -> DQNConfig:
         """The paper's presets: MiniGrid decays epsilon over 8e3 steps, Montezuma over 4e5 (and
-        keeps the target interval 8 its results were measured with)."""
+        keeps the target interval 8, uniform exploration and pfrl's decay from the first step,
+        which its results were measured with)."""
         if domain == "montezuma":
             return cls(epsilon_decay_steps=400_000, target_update_interval=8, exploration="uniform",
-                       count_over="frame")
+                       count_over="frame", epsilon_from_reward=False)
         return cls()
 
 

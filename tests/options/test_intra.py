@@ -168,7 +168,7 @@ def test_epsilon_from_reward_holds_until_the_first_reward() -> None:
         step(1, (False, False))
     assert learner.explorers[0].compute_epsilon(int(learner.option_steps[0])) == 1.0
     assert learner.explorers[1].compute_epsilon(int(learner.option_steps[1])) == pytest.approx(1 - 0.99 * 5 / 100)
-    plain = two_options(env, "intra", DQNConfig(epsilon_decay_steps=100)).learner.explorers[0]
+    plain = two_options(env, "intra", DQNConfig(epsilon_decay_steps=100, epsilon_from_reward=False)).learner.explorers[0]
     assert type(plain).__name__ == "LinearDecayEpsilonGreedy" and plain.compute_epsilon(50) == pytest.approx(0.505)
     held = RewardHeldEpsilonGreedy(1.0, 0.0, 10, lambda: 7)
     held.rewarded(3)
