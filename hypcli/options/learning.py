@@ -99,6 +99,18 @@ class RewardHeldEpsilonGreedy:
         return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
 
 
+def rewarded_steps(explorers: list) -> list[int | None]:
+    """Each explorer's step of first reward (None: not yet, or pfrl's decay), for snapshots."""
+    return [getattr(e, "rewarded_at", None) for e in explorers]
+
+
+def set_rewarded_steps(explorers: list, steps: list[int | None]) -> None:
+    """Put back what `rewarded_steps` saved."""
+    for explorer, step in zip(explorers, steps):
+        if isinstance(explorer, RewardHeldEpsilonGreedy):
+            explorer.rewarded_at = step
+
+
 def epsilon_greedy(config, n_actions: int):
     """The DQN config's linear epsilon decay: pfrl's, or with `epsilon_from_reward` one that
     starts at the first reward."""
@@ -146,14 +158,18 @@ class SeparateDQNs:
             agent.explorer.rewarded(agent.t)
 
     def save(self, directory: Path) -> None:
+        """pfrl's snapshots, with what they leave out: the replay's sampling state and the step
+        of each option's first reward."""
         for i, agent in enumerate(self.agents):
             agent.save_snapshot(str(directory / str(i)))
             save_sampling(agent.replay_buffer, directory / str(i) / "replay_sampling.pkl")
+        torch.save(rewarded_steps([a.explorer for a in self.agents]), directory / "rewarded_at.pt")
 
     def load(self, directory: Path) -> None:
         for i, agent in enumerate(self.agents):
             agent.load_snapshot(str(directory / str(i)))
             load_sampling(agent.replay_buffer, directory / str(i) / "replay_sampling.pkl")
+        set_rewarded_steps([a.explorer for a in self.agents], torch.load(directory / "rewarded_at.pt"))
 
 
 class MultiHeadQ(nn.Module):
@@ -263,7 +279,8 @@ class IntraOptionDQN:
         directory.mkdir(parents=True, exist_ok=True)
         torch.save({"model": self.model.state_dict(), "target": self.target.state_dict(),
                     "optimizer": self.optimizer.state_dict(), "option_steps": self.option_steps,
-                    "transitions": self.transitions}, directory / "intra.pt")
+                    "transitions": self.transitions, "rewarded_at": rewarded_steps(self.explorers)},
+                   directory / "intra.pt")
         self.replay.save(str(directory / "replay.pkl"))
         save_sampling(self.replay, directory / "replay_sampling.pkl")
 
@@ -275,6 +292,7 @@ class IntraOptionDQN:
         self.target.load_state_dict(saved["target"])
         self.optimizer.load_state_dict(saved["optimizer"])
         self.option_steps, self.transitions = saved["option_steps"], int(saved["transitions"])
+        set_rewarded_steps(self.explorers, saved["rewarded_at"])
         self.replay.load(str(directory / "replay.pkl"))
         load_sampling(self.replay, directory / "replay_sampling.pkl")
 

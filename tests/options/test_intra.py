@@ -117,7 +117,8 @@ def test_unknown_count_over_is_refused() -> None:
 
 @pytest.mark.parametrize("learning", ["intra", "separate"])
 def test_option_set_save_load_resumes_identically(tmp_path: Path, learning: str) -> None:
-    """Saved mid-training and loaded into a fresh set, the options go on exactly as the original."""
+    """Saved mid-training and loaded into a fresh set, the options go on exactly as the original
+    (epsilon's decay included, which starts at each option's first reward)."""
     pfrl = import_pfrl()
     env = DoorMultiKeyEnv(task_seed=3, size=6)
     config = DQNConfig(replay_start_size=50, epsilon_decay_steps=300, count_bonus=0.1)
@@ -135,11 +136,17 @@ def test_option_set_save_load_resumes_identically(tmp_path: Path, learning: str)
     pfrl.utils.set_random_seed(0)
     original = two_options(env, learning, config)
     run(original, 300)
+    learner = original.learner
+    explorers = learner.explorers if learning == "intra" else [a.explorer for a in learner.agents]
+    saved_rewards = [e.rewarded_at for e in explorers]
+    assert any(r is not None for r in saved_rewards)  # the snapshot holds a first reward
     original.save(tmp_path / "snap")
     pfrl.utils.set_random_seed(1)
     after_original = run(original, 300)
     fresh = two_options(env, learning, config)
     fresh.load(tmp_path / "snap")
+    loaded = fresh.learner.explorers if learning == "intra" else [a.explorer for a in fresh.learner.agents]
+    assert [e.rewarded_at for e in loaded] == saved_rewards
     pfrl.utils.set_random_seed(1)
     assert run(fresh, 300) == after_original
 
