@@ -338,7 +338,8 @@ def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
 
 def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> float:
     from hypcli.classifiers import resolve_config
-    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, dataset_states
+    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
+                                                         dataset_states)
 
     cfg = _rebuild(MontezumaClassifierConfig, config)
     scale = cfg.resolved_scale()
@@ -355,7 +356,7 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
         epochs = scale.cell_epochs(int(states), preset.batch_size)
         for method in cfg.methods:
             k = 1 if method == "cnn" else preset.members
-            passes = 2 if method in ("divdis", "dbat") else 1
+            passes = 2 if method in UNLABELED_METHODS else 1
             seconds += len(cfg.seeds) * (epochs * steps_per_epoch * preset.batch_size * k * passes
                                          + eval_states * k) / rate
     return seconds
