@@ -33,6 +33,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import machine_line  # noqa: E402
 
 STEPS, WARMUP, REPLAY, TASK, ROUNDS = 3000, 500, 100_000, 3, 3
+# Epsilon decays linearly from step 0 over 8,000 steps in every part, SB3's schedule, so each
+# takes the same share of greedy actions (a random action skips the Q-network). The agent's
+# default holds epsilon at 1 until an option's first reward, which would flatter its rate.
+SAME_EPSILON = {"epsilon_from_reward": False}
 
 
 def peak_rss_mb() -> float:
@@ -83,7 +87,7 @@ def part_flat_dqn() -> dict[str, float]:
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=TASK)
     agent = HierarchicalAgent(AgentConfig(method="flat-dqn", out=Path("unused"),
-                                          dqn=DQNConfig(replay_start_size=WARMUP, replay_size=REPLAY)), env)
+                                          dqn=DQNConfig(replay_start_size=WARMUP, replay_size=REPLAY, **SAME_EPSILON)), env)
     agent.train(WARMUP, show_progress=False)
     result = timed(lambda: agent.train(WARMUP + STEPS, show_progress=False))
     return result | {"peak_rss_mb": peak_rss_mb()}
@@ -102,7 +106,7 @@ def part_agent15(learning: str = "intra") -> dict[str, float]:
     env.reset()
     start = WARMUP if learning == "intra" else WARMUP // 15  # one shared replay, or one per option
     config = AgentConfig(method="perfect", out=Path("unused"), learning=learning,
-                         dqn=DQNConfig(replay_start_size=start, replay_size=REPLAY))
+                         dqn=DQNConfig(replay_start_size=start, replay_size=REPLAY, **SAME_EPSILON))
     agent = HierarchicalAgent(config, env)
     terms = [PredicateTermination(s, env.layout) for s in MINIGRID_SUBGOALS for _ in range(3)]
     agent.options = make_options(terms, config.dqn, env.renderer, config.timeout, learning)
