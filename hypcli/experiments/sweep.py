@@ -488,8 +488,10 @@ def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = Non
             if address:
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
             else:
-                ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                         configure_logging=False)
+                # "local": a new instance even while another sweep's Ray runs on this machine
+                # (with no address, Ray would join that one)
+                ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
+                         log_to_driver=False, configure_logging=False)
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise HypError(f"cannot start Ray{f' at {address}' if address else ''}: "
                            f"{_error_line(exc)}") from None
