@@ -120,15 +120,14 @@ def part_agent15(learning: str = "intra") -> dict[str, float]:
 
 
 def part_replay15() -> dict[str, float]:
-    """Fill 15 pfrl PrioritizedReplayBuffers with 1e5 compact transitions each, as options do.
+    """Fill 15 option replays (pfrl PrioritizedReplayBuffers) with 1e5 compact transitions each.
 
     Transitions come from a pool of real random-walk transitions; each stored state is its
     own array, as in a live run, so the figure includes numpy's per-object overhead.
     """
     from hypcli.envs.doormultikey import DoorMultiKeyEnv
-    from hypcli.options.pfrl_util import import_pfrl
+    from hypcli.options.priority_tree import prioritized_replay
 
-    pfrl = import_pfrl()
     env = DoorMultiKeyEnv(task_seed=TASK)
     env.reset()
     rng = np.random.default_rng(0)
@@ -145,7 +144,7 @@ def part_replay15() -> dict[str, float]:
     wall = time.perf_counter()
     replays = []
     for _ in range(15):
-        replay = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=REPLAY)
+        replay = prioritized_replay(REPLAY)
         for i in range(REPLAY):
             s, a, r, nxt, term = pool[i % len(pool)]
             replay.append(state=s.copy(), action=a, reward=r, next_state=nxt.copy(),

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.priority_tree import fast_memory
 
 FrameShape = tuple[int, int]
 
@@ -96,7 +97,8 @@ _pfrl = import_pfrl()
 
 
 class FrameReplayBuffer(_pfrl.replay_buffers.PrioritizedReplayBuffer):
-    """pfrl's `PrioritizedReplayBuffer` over stack handles, with the frames in a `FrameStore`.
+    """pfrl's `PrioritizedReplayBuffer` over stack handles, with the frames in a `FrameStore`
+    (and hypcli's `PriorityBuffer`, which samples as pfrl's does, as its memory).
 
     Turn env observations into handles with `frames.start` / `frames.advance` and pass
     `batch_states` to the DQN. `store` shares a store the env already pushes frames into
@@ -112,6 +114,7 @@ class FrameReplayBuffer(_pfrl.replay_buffers.PrioritizedReplayBuffer):
         if prioritized.get("num_steps", 1) != 1:
             raise ValueError("the frame replay stores one-step transitions only")
         super().__init__(capacity=capacity, **prioritized)
+        fast_memory(self)
         frames = frame_capacity if frame_capacity is not None else capacity + capacity // 4 + stack
         self.frames = store if store is not None else FrameStore(frames, frame_shape, stack)
 

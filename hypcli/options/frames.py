@@ -18,7 +18,8 @@ from torch import nn
 
 from hypcli.envs.render import LayoutRenderer
 from hypcli.options.networks import grid_of, q_network, stack_q_network
-from hypcli.options.pfrl_util import RenderStates, import_pfrl, picklable_replay
+from hypcli.options.pfrl_util import RenderStates
+from hypcli.options.priority_tree import prioritized_replay
 
 
 class Frames(Protocol):
@@ -51,7 +52,7 @@ class GridFrames:
         return q_network(n_actions, hidden=hidden, grid=grid_of(self.renderer))
 
     def replay(self, capacity: int) -> Any:
-        return picklable_replay(import_pfrl().replay_buffers.PrioritizedReplayBuffer(capacity=capacity))
+        return prioritized_replay(capacity)
 
     def batch_states(self, replay: Any) -> RenderStates:
         return RenderStates(self.renderer)

@@ -33,7 +33,8 @@ from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, grid_of
-from hypcli.options.pfrl_util import import_pfrl, load_sampling, picklable_replay, save_sampling
+from hypcli.options.pfrl_util import import_pfrl, load_sampling, save_sampling
+from hypcli.options.priority_tree import prioritized_replay
 
 LEARNING = ("intra", "separate")
 """The option learners: intra-option Q-learning (shared) or one DQN per option."""
@@ -196,7 +197,6 @@ class IntraOptionDQN:
     """
 
     def __init__(self, config, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
-        pfrl = import_pfrl()
         if config.target_update_interval % config.update_interval:
             raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
                            f"the update interval {config.update_interval}")
@@ -204,7 +204,7 @@ class IntraOptionDQN:
         self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer))
         self.target = copy.deepcopy(self.model).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.lr, fused=True)
-        self.replay = picklable_replay(pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=config.replay_size))
+        self.replay = prioritized_replay(config.replay_size)
         self.explorers = [epsilon_greedy(config, n_actions) for _ in range(n_options)]
         self.option_steps = np.zeros(n_options, dtype=np.int64)
         self.transitions = 0

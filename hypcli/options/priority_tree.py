@@ -21,13 +21,13 @@ give the same samples, probabilities and `np.random` draws for the same seed; it
 
 from __future__ import annotations
 
-import collections
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from hypcli.options.pfrl_util import import_pfrl
+from hypcli.options.pfrl_util import import_pfrl, picklable_replay
 
 import_pfrl()
 from pfrl.utils.random import sample_n_k  # noqa: E402
@@ -89,37 +89,91 @@ class _Trees:
 
     def write(self, node: int, total: Any, least: Any) -> None:
         """Set a leaf in both trees and recompute its ancestors."""
-        sums, mins = self.sums, self.mins
-        sums[node], mins[node] = total, least
+        self.write_sum(node, total)
+        mins = self.mins
+        mins[node] = least
         while node > 1:
+            # min([left, right]) keeps the left of equal values; stop where nothing changes.
+            other = mins[node ^ 1]
+            if node & 1:
+                least = least if least < other else other
+            else:
+                least = other if other < least else least
             node >>= 1
-            left, right = 2 * node, 2 * node + 1
-            sums[node] = sums[left] + sums[right]
-            a, b = mins[left], mins[right]
-            mins[node] = b if b < a else a
+            if mins[node] is least:
+                break
+            mins[node] = least
 
     def write_sum(self, node: int, total: Any) -> Any:
-        """Set a leaf of the sum tree, recompute its ancestors; return the old value."""
+        """Set a leaf of the sum tree, recompute its ancestors; return the old value. (Float
+        addition commutes, so each sum is the running value plus the sibling.)"""
         sums = self.sums
         old, sums[node] = sums[node], total
         while node > 1:
+            total = total + sums[node ^ 1]
             node >>= 1
-            sums[node] = sums[2 * node] + sums[2 * node + 1]
+            sums[node] = total
         return old
 
-    def find(self, pos: float) -> int:
-        """The queue position that pfrl's `_find` picks for `pos` in [0, total)."""
-        sums, node, size = self.sums, 1, self.size
-        while node < size:
-            node *= 2
-            left = sums[node]
-            if not pos < left:
-                pos = pos - left
-                node += 1
-        return node - size - self.lead
+    def draw(self, n: int) -> tuple[list[int], list[Any]]:
+        """pfrl's `prioritized_sample`: n times, draw a point in [0, total), take the position
+        whose priority covers it (descending as pfrl's `_find` does) and zero that priority."""
+        sums, size, uniform = self.sums, self.size, np.random.uniform
+        drawn, taken = [], []
+        for _ in range(n):
+            pos, node = uniform(0.0, sums[1]), 1
+            while node < size:
+                node *= 2
+                left = sums[node]
+                if not pos < left:
+                    pos = pos - left
+                    node += 1
+            ix = node - size - self.lead
+            assert self.live(ix)
+            drawn.append(ix)
+            taken.append(self.write_sum(node, 0.0))
+        return drawn, taken
 
     def live(self, ix: int) -> bool:
         return 0 <= ix < self.length
+
+
+class _Queue:
+    """The buffer's items: a deque's append, popleft, len and iteration, with indexing in O(1)
+    (a deque's walks its blocks: about 1 us per sampled item at 1e5 items)."""
+
+    def __init__(self) -> None:
+        self.items: list = []
+        self.head = 0
+
+    def __len__(self) -> int:
+        return len(self.items) - self.head
+
+    def __getitem__(self, i: int) -> Any:
+        if not -len(self) <= i < len(self):
+            raise IndexError("queue index out of range")
+        return self.items[self.head + i if i >= 0 else i]
+
+    def at(self, indices: Sequence[int]) -> list:
+        """The items at `indices`, all in range."""
+        items, head = self.items, self.head
+        return [items[head + i] for i in indices]
+
+    def __iter__(self):
+        return itertools.islice(self.items, self.head, None)
+
+    def append(self, item: Any) -> None:
+        self.items.append(item)
+
+    def popleft(self) -> Any:
+        if not len(self):
+            raise IndexError("pop from an empty queue")
+        item, self.items[self.head] = self.items[self.head], None
+        self.head += 1
+        if 2 * self.head > len(self.items):
+            del self.items[:self.head]
+            self.head = 0
+        return item
 
 
 class PriorityBuffer:
@@ -128,14 +182,14 @@ class PriorityBuffer:
     def __init__(self, capacity: int | None = None, wait_priority_after_sampling: bool = True,
                  initial_max_priority: float = 1.0) -> None:
         self.capacity = capacity
-        self.data: collections.deque = collections.deque()
+        self.data = _Queue()
         self.trees = _Trees()
         self.max_priority = initial_max_priority
         self.wait_priority_after_sampling = wait_priority_after_sampling
         self.flag_wait_priority = False
 
     def __len__(self) -> int:
-        return len(self.data)
+        return self.trees.length
 
     def append(self, value: Any, priority: Any = None) -> None:
         if self.capacity is not None and len(self) == self.capacity:
@@ -173,12 +227,7 @@ class PriorityBuffer:
             priorities.extend(taken)
             n -= n_uniform
             min_prob = uniform_ratio / len(self) + (1 - uniform_ratio) * min_prob
-        drawn, taken = [], []
-        for _ in range(n):
-            ix = trees.find(np.random.uniform(0.0, trees.sums[1]))
-            assert trees.live(ix)
-            drawn.append(ix)
-            taken.append(trees.write_sum(trees.leaf(ix), 0.0))
+        drawn, taken = trees.draw(n)
         self._restore(drawn, taken)
         indices.extend(drawn)
         priorities.extend(taken)
@@ -190,7 +239,7 @@ class PriorityBuffer:
         """`n` items, their probabilities of being sampled and the least probability of any."""
         assert not self.wait_priority_after_sampling or not self.flag_wait_priority
         indices, probabilities, min_prob = self._sample_indices_and_probabilities(n, uniform_ratio)
-        sampled = [self.data[i] for i in indices]
+        sampled = self.data.at(indices)
         self.sampled_indices = indices
         self.flag_wait_priority = True
         return sampled, probabilities, min_prob
@@ -209,7 +258,12 @@ class PriorityBuffer:
 
 
 def fast_memory(replay: Any) -> Any:
-    """Give a pfrl `PrioritizedReplayBuffer` (or subclass) a `PriorityBuffer` memory."""
+    """Give an empty pfrl `PrioritizedReplayBuffer` (or subclass) a `PriorityBuffer` memory."""
     assert len(replay.memory) == 0, "swap the memory of an empty replay only"
     replay.memory = PriorityBuffer(capacity=replay.memory.capacity)
     return replay
+
+
+def prioritized_replay(capacity: int) -> Any:
+    """pfrl's `PrioritizedReplayBuffer` with default settings, on a `PriorityBuffer`, picklable."""
+    return picklable_replay(fast_memory(import_pfrl().replay_buffers.PrioritizedReplayBuffer(capacity=capacity)))
