@@ -85,7 +85,9 @@ def drive(old, new, rng: np.random.Generator, ops: int, uniform_ratio: float = 0
             new.append(item, priority)
             item += 1
             made["append"] += 1
-        assert list(new.data) == list(old.data)
+        assert list(new.data) == list(old.data) and len(new) == len(old)
+        if len(old):
+            assert (new.data[0], new.data[-1]) == (old.data[0], old.data[-1])
         _same(new.trees.total(), old.priority_sums.sum())
         _same(new.trees.min(), old.priority_mins.min())
         made["widths"].add(new.trees.size)
