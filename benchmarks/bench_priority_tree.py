@@ -1,8 +1,8 @@
 """Prioritized buffer speed: pfrl's `PrioritizedBuffer` against hypcli's `PriorityBuffer`.
 
 A DQN's use of its replay: buffers filled to CAPACITY, then ROUNDS rounds of one append, one
-sample of 32 and 32 new priorities, with float32 priorities (what pfrl's DQN passes) and with
-Python floats (the intra-option learner's). Both buffers see the same draws and return the
+sample of 32 and 32 new priorities, made by pfrl's `priority_from_errors` from float32 TD
+errors (what pfrl's DQN passes) and from Python floats (the intra-option learner's). Both buffers see the same draws and return the
 same samples (checked here too). Times are CPU seconds of this process, the two buffers
 interleaved in blocks so that a change in machine load hits both.
 Run: .venv/bin/python benchmarks/bench_priority_tree.py [rounds]
@@ -22,7 +22,7 @@ from common import machine_line  # noqa: E402
 from hypcli.options.pfrl_util import import_pfrl  # noqa: E402
 from hypcli.options.priority_tree import PriorityBuffer  # noqa: E402
 
-import_pfrl()
+pfrl = import_pfrl()
 from pfrl.collections.prioritized import PrioritizedBuffer  # noqa: E402
 
 CAPACITY, BATCH, BLOCK = 100_000, 32, 1000
@@ -44,8 +44,9 @@ def main(n_rounds: int = 20_000) -> None:
     print(machine_line())
     rng = np.random.default_rng(0)
     for kind in ("float32", "float"):
-        values = rng.lognormal(0.0, 1.0, (n_rounds, BATCH)).astype(np.float32)
-        priorities = list(values) if kind == "float32" else values.astype(np.float64).tolist()
+        errors = np.abs(rng.normal(0.0, 0.5, (n_rounds, BATCH))).astype(np.float32)
+        weighting = pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=1)
+        priorities = [weighting.priority_from_errors(e if kind == "float32" else e.tolist()) for e in errors]
         buffers = {"pfrl": PrioritizedBuffer(capacity=CAPACITY), "hypcli": PriorityBuffer(capacity=CAPACITY)}
         cpu = {name: 0.0 for name in buffers}
         for name, buffer in buffers.items():
