@@ -344,16 +344,18 @@ def _header(root: Path, sweeps: list[dict[str, Any]], out: Path) -> list[str]:
     (out / "specs").mkdir(parents=True, exist_ok=True)
     for record in sweeps:
         m, ray_info = record["machine"], record.get("ray", {})
-        done = sum(c["status"] in ("done", "skipped") for c in record["cells"])
+        work = [c for c in record["cells"] if c.get("type") != "report"]  # a report cell may be this one
+        done = sum(c["status"] in ("done", "skipped") for c in work)
         failed = [c for c in record["cells"] if c["status"] in ("failed", "blocked")]
         spec_copy = Path(record["_path"]).with_suffix(".yaml")
         if spec_copy.is_file():
             shutil.copyfile(spec_copy, out / "specs" / spec_copy.name)
-        state = "finished" if record.get("finished") else "unfinished (killed or running)"
+        state = ("finished" if record.get("finished") or (done == len(work) and not failed)
+                 else "unfinished (killed or running)")
         lines.append(
             f"- spec [`{record['spec']}`](specs/{spec_copy.name}) ({record['source']}), vars "
-            f"`{json.dumps(record.get('vars', {}))}`: {state}; {done} of {len(record['cells'])} "
-            f"cells done, {len(failed)} failed; budget: estimated {record['estimated_cpu_hours']} "
+            f"`{json.dumps(record.get('vars', {}))}`: {state}; {done} of {len(work)} "
+            f"cells done (reports aside), {len(failed)} failed; budget: estimated {record['estimated_cpu_hours']} "
             f"CPU-h, measured {record['cpu_seconds'] / 3600:.2f} CPU-h this invocation, wall "
             f"{record['wall_seconds'] / 60:.1f} min")
         lines.append(

@@ -119,3 +119,23 @@ def test_missing_methods_are_not_run(tmp_path: Path) -> None:
     assert verdicts["Figure 5, flat baselines"] == "not run"
     assert verdicts["Figure 6"] == "holds"
     assert verdicts["Figure 2, one room"] == "not run"
+
+
+def _sweep_record(runs: Path, statuses: dict[str, str]) -> None:
+    """A sweep's record as `hyp sweep` writes it while its cells run (not finished yet)."""
+    cells = [{"id": cid, "type": "report" if cid == "report" else "collect-minigrid", "status": st,
+              "error": None} for cid, st in statuses.items()]
+    record = {"spec": "tiny", "source": "tiny.yaml", "vars": {}, "cells": cells, "finished": None,
+              "estimated_cpu_hours": 0.1, "cpu_seconds": 60.0, "wall_seconds": 60.0,
+              "started": "2026-12-16T00:00:00+00:00", "provenance": {"git_commit": "abc"},
+              "machine": {"host": "h", "platform": "p", "cpus": 2}, "ray": {}}
+    (runs / ".sweep").mkdir(parents=True, exist_ok=True)
+    (runs / ".sweep" / "tiny.json").write_text(json.dumps(record))
+
+
+def test_a_report_cell_counts_its_sweep_finished_once_every_other_cell_is(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    _sweep_record(runs, {"data": "done", "report": "running"})
+    assert "finished; 1 of 1 cells done (reports aside)" in write_report(runs, tmp_path / "a").read_text()
+    _sweep_record(runs, {"data": "running", "report": "to run"})
+    assert "unfinished (killed or running); 0 of 1" in write_report(runs, tmp_path / "b").read_text()
