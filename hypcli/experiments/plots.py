@@ -130,7 +130,7 @@ def figure6_run(runs: list[dict[str, Any]], subgoal: str = "CollectRedKey",
     path = Path(run["folder"]) / "terminations.npz"
     with loading(path, "a terminations file"):
         with np.load(path) as npz:
-            term = {k: npz[k] for k in ("skill", "x", "y", "truth")}
+            term = {k: npz[k] for k in ("skill", "x", "y", "fired", "truth")}
     return run, idx, term
 
 
@@ -148,7 +148,7 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
     rng = np.random.default_rng(0)
     fig, axes = plt.subplots(1, 2, figsize=(8, 4.3))
     for ax, (label, i) in zip(axes, picks):
-        mask = term["skill"] == i
+        mask = (term["skill"] == i) & (term["fired"] == 1)  # where it ended itself, not by timeout
         x, y, truth = term["x"][mask], term["y"][mask], term["truth"][mask].astype(bool)
         px = pad + (x + 0.5) * ts + rng.uniform(-3, 3, len(x))
         py = pad + (y + 0.5) * ts + rng.uniform(-3, 3, len(y))
@@ -157,7 +157,8 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
                    label="subgoal true")
         ax.scatter(px[~truth], py[~truth], s=8, c="magenta", edgecolors="black", linewidths=0.3,
                    label="subgoal false")
-        ax.set_title(f"{label} chosen: {skills[i]}\nchosen {choices[i]}x, {int(mask.sum())} terminations",
+        ax.set_title(f"{label} chosen: {skills[i]}\nchosen {choices[i]}x, fired in {int(mask.sum())} of "
+                     f"{int((term['skill'] == i).sum())} executions",
                      fontsize=9)
         ax.axis("off")
     axes[0].legend(fontsize=7, loc="lower left")

@@ -16,9 +16,9 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
 - Figure 5 (final mean reward, last 10% of episodes): perfect reaches SOLVED (the claim
   presumes it solves the task); divdis and standard are each within NEAR of perfect; cnn is
   at least BELOW under the lower of divdis and standard; flat-dqn and flat-ppo are at most FAIL.
-- Figure 6 (divdis runs, subgoal FIGURE6_SUBGOAL): the most chosen hypothesis's executions end
-  where the subgoal truly holds at least MOST_TRUE of the time, the least chosen's at most
-  LEAST_TRUE (mean over runs).
+- Figure 6 (divdis runs, subgoal FIGURE6_SUBGOAL): the most chosen hypothesis fires (ends its
+  execution itself, not by the option timeout) where the subgoal truly holds at least MOST_TRUE
+  of the time, the least chosen at most LEAST_TRUE (mean over runs).
 """
 
 from __future__ import annotations
@@ -266,8 +266,9 @@ def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
 
 
 def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, float | None]:
-    """Fraction of executions ending where `subgoal` truly holds, for the most and the least
-    chosen hypothesis of `subgoal` in one agent run (None: never executed)."""
+    """Fraction of its terminations (executions it ended by firing, not by the option timeout)
+    that came where `subgoal` truly holds, for the most and the least chosen hypothesis of
+    `subgoal` in one agent run (None: it never fired)."""
     skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
     idx = [i for i, name in enumerate(skills) if name.startswith(subgoal + "/")]
     if len(idx) < 2:
@@ -276,7 +277,7 @@ def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, f
     term = np.load(Path(run["folder"]) / "terminations.npz")
     rates = []
     for i in (order[0], order[-1]):
-        mask = term["skill"] == i
+        mask = (term["skill"] == i) & (term["fired"] == 1)
         rates.append(float(term["truth"][mask].mean()) if mask.any() else None)
     return rates[0], rates[1]
 
@@ -284,7 +285,7 @@ def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, f
 def figure6_row(runs: list[dict[str, Any]]) -> Row:
     paper = ("Figure 6: the hypothesis the agent chooses most terminates at the true subgoal; "
              "the one it chooses least does not.")
-    crit = (f"divdis runs, {FIGURE6_SUBGOAL}: most chosen ends where the subgoal holds at least "
+    crit = (f"divdis runs, {FIGURE6_SUBGOAL}: most chosen fires where the subgoal holds at least "
             f"{MOST_TRUE} of the time, least chosen at most {LEAST_TRUE}")
     divdis = [r for r in runs if r["method"] == "divdis"]
     pairs = [hypothesis_truth(r, FIGURE6_SUBGOAL) for r in divdis]
@@ -394,8 +395,8 @@ def write_report(root: Path, out: Path) -> Path:
     lines += ["", "Criteria (`hypcli/experiments/report.py`):", ""]
     lines += [f"- {r.claim}: {r.criterion}" for r in rows]
     lines += ["", "Figure 5's measure is the final mean reward (last 10% of episodes) of each run; "
-              "Figure 6's is the fraction of a hypothesis's executions that ended where its "
-              "subgoal truly holds. Montezuma numbers pool the cells of every results.json with "
+              "Figure 6's is the fraction of a hypothesis's terminations (executions it ended "
+              "by firing; option timeouts left out) that came where its subgoal truly holds. Montezuma numbers pool the cells of every results.json with "
               "the same settings (seeds as separate folders).", ""]
     for caption, name in figures:
         lines += [f"### {caption}", "", f"![{caption}]({name})", ""]

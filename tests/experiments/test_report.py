@@ -15,10 +15,11 @@ SUBGOALS = ("CollectRedKey", "CollectGreenKey")
 
 
 def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: float,
-               least_true: float) -> None:
+               least_true: float, timeouts: int = 0) -> None:
     """A run-agent folder: episodes ending at `final` reward, and for divdis/standard two
     hypotheses per subgoal whose executions end at the subgoal `most_true` / `least_true` of
-    the time (member 0 chosen most)."""
+    the time (member 0 chosen most), and each hypothesis's `timeouts` executions cut by the
+    option timeout, off the subgoal."""
     folder.mkdir(parents=True)
     task = 3 + seed % 7
     episodes = [[(i + 1) * 100, final, 100, 5] for i in range(20)]
@@ -33,6 +34,7 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
             rate = most_true if name.endswith("/0") else least_true
             n = choices[i]
             term += [(i, 1, 1, 1, int(e < round(rate * n)), 4, 10 * e) for e in range(n)]
+            term += [(i, 2, 2, 0, 0, 10, 10 * e) for e in range(timeouts)]  # ended by the timeout
     arr = np.array(term, dtype=np.int64).reshape(-1, len(TERMINATION_FIELDS))
     np.savez(folder / "terminations.npz", **{k: arr[:, i] for i, k in enumerate(TERMINATION_FIELDS)})
     (folder / "records.json").write_text(json.dumps({"skills": skills, "choices": choices,
@@ -42,11 +44,11 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
         "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}))
 
 
-def _agents(root: Path, finals: dict[str, float], most: float, least: float) -> None:
+def _agents(root: Path, finals: dict[str, float], most: float, least: float, timeouts: int = 0) -> None:
     for method, final in finals.items():
         for seed in (0, 1):
             _agent_run(root / "agent" / f"{method}-s{seed}", method, seed,
-                       final + 0.01 * seed, most, least)
+                       final + 0.01 * seed, most, least, timeouts)
 
 
 def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: dict[str, float]) -> None:
@@ -104,7 +106,7 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
 def test_made_up_runs_agreeing_with_the_paper_hold(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.95, "divdis": 0.9, "standard": 0.88, "cnn": 0.5, "flat-dqn": 0.0,
-                   "flat-ppo": 0.05}, most=0.95, least=0.1)
+                   "flat-ppo": 0.05}, most=0.95, least=0.1, timeouts=60)  # Figure 6 counts fires only
     _montezuma(runs, {"cnn": (0.51, 0.9), "standard": (0.6, 0.91), "divdis": (0.7, 0.92)},
                {"cnn": 20.0, "divdis": 9.0})
     verdicts = _verdicts(write_report(runs, tmp_path / "out"))
