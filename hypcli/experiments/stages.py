@@ -27,7 +27,7 @@ RATES = {
     "classifier_member_samples_per_s_nature": 1_350,
     "classifier_member_samples_per_s_small": 3_300,
     "classifier_unlabeled_factor": 1.45,
-    "agent_env_steps_per_s": 120,  # a 100k-step perfect run, two at a time on 2 cores (2026-12-16)
+    "agent_env_steps_per_s": 200,  # the demo's 60k-step runs, two at a time on 2 cores, at 1090a4e (2026-12-16)
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
 }
