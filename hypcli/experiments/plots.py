@@ -134,13 +134,23 @@ def figure6_run(runs: list[dict[str, Any]], subgoal: str = "CollectRedKey",
     return run, idx, term
 
 
+def most_and_least_chosen(idx: list[int], choices: np.ndarray) -> tuple[int, int]:
+    """The most and the least chosen of the skills `idx` (ties: the lower index)."""
+    order = sorted(idx, key=lambda i: (-choices[i], i))
+    return order[0], order[-1]
+
+
+def own_terminations(term: dict[str, np.ndarray], skill: int) -> np.ndarray:
+    """Mask of the executions of `skill` that its hypothesis ended by firing (not the timeout)."""
+    return (term["skill"] == skill) & (term["fired"] == 1)
+
+
 def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey",
             method: str | None = None) -> Path:
     """Termination positions of the most and least chosen hypothesis of `subgoal` in one run."""
     run, idx, term = figure6_run(runs, subgoal, method)
     skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
-    order = sorted(idx, key=lambda i: (-choices[i], i))
-    picks = [("most", order[0]), ("least", order[-1])]
+    picks = list(zip(("most", "least"), most_and_least_chosen(idx, choices)))
     layout = make_layout(int(run["task_seed"]), int(run["config"]["grid_size"]))
     renderer = LayoutRenderer(layout)
     image = renderer.render(layout.start_state()[None])[0].transpose(1, 2, 0)
@@ -148,7 +158,7 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
     rng = np.random.default_rng(0)
     fig, axes = plt.subplots(1, 2, figsize=(8, 4.3))
     for ax, (label, i) in zip(axes, picks):
-        mask = (term["skill"] == i) & (term["fired"] == 1)  # where it ended itself, not by timeout
+        mask = own_terminations(term, i)
         x, y, truth = term["x"][mask], term["y"][mask], term["truth"][mask].astype(bool)
         px = pad + (x + 0.5) * ts + rng.uniform(-3, 3, len(x))
         py = pad + (y + 0.5) * ts + rng.uniform(-3, 3, len(y))

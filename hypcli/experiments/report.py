@@ -269,15 +269,16 @@ def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, f
     """Fraction of its terminations (executions it ended by firing, not by the option timeout)
     that came where `subgoal` truly holds, for the most and the least chosen hypothesis of
     `subgoal` in one agent run (None: it never fired)."""
+    from hypcli.experiments.plots import most_and_least_chosen, own_terminations
+
     skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
     idx = [i for i, name in enumerate(skills) if name.startswith(subgoal + "/")]
     if len(idx) < 2:
         return None, None
-    order = sorted(idx, key=lambda i: (-choices[i], i))
     term = np.load(Path(run["folder"]) / "terminations.npz")
     rates = []
-    for i in (order[0], order[-1]):
-        mask = (term["skill"] == i) & (term["fired"] == 1)
+    for i in most_and_least_chosen(idx, choices):
+        mask = own_terminations(term, i)
         rates.append(float(term["truth"][mask].mean()) if mask.any() else None)
     return rates[0], rates[1]
 

@@ -488,8 +488,8 @@ def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = Non
             if address:
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
             else:
-                # "local": a new instance even while another sweep's Ray runs on this machine
-                # (with no address, Ray would join that one)
+                # "local": always a new instance; with no address Ray joins a cluster that
+                # `ray start` left running on this machine
                 ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
                          log_to_driver=False, configure_logging=False)
         except (ConnectionError, RuntimeError, ValueError) as exc:
