@@ -25,7 +25,7 @@ test: $(STAMP)
 # A sweep runs every cell on a local Ray (one CPU each), skips the cells a previous run
 # finished, and ends with the report (RUNS/report/report.md). `hyp sweep SPEC --dry-run`
 # lists the cells and their estimated CPU-hours. SCALE: demo (default), small (DoorMultiKey
-# only) or paper.
+# only), study (Montezuma only: the diversity study's scale, 5 seeds) or paper.
 minigrid: $(STAMP)
 	$(HYP) sweep doormultikey-$(SCALE)
 

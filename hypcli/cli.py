@@ -487,8 +487,8 @@ def montezuma_policy_cmd(
     with claim_output(out_path, folder=True):
         path = run_montezuma_policy(config)
     summary = _json.loads((path / "results.json").read_text())["summary"]
-    table = Table(title="mean distance from termination to the nearest ladder base (Figure 3)")
-    for col in ("method", "rooms", "mean distance", "fired", "in target room", "unscored", "seeds"):
+    table = Table(title="mean distance from the options' own terminations to the nearest ladder base (Figure 3)")
+    for col in ("method", "rooms", "mean distance", "terminated", "in target room", "unscored", "seeds"):
         table.add_column(col, justify="right")
     for e in summary:
         table.add_row(e["method"], str(e["n_rooms"]),

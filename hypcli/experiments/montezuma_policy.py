@@ -16,11 +16,14 @@ memory-lean frame replay (`hypcli.options.frame_replay`); hyperparameters are th
 preset of `DQNConfig` (epsilon 1 -> 0.01 over 4e5 steps at paper scale). The ALE is
 deterministic (sticky actions 0), so executions act epsilon-greedily with EVAL_EPSILON = 0.05
 (a common Atari evaluation epsilon; the greedy policy would repeat one trajectory 100 times).
+A distance is scored for the option's own terminations only (the member fired); an execution
+cut by the step limit or ended by a lost life counts in the termination rate (`fired_fraction`)
+instead, as the authors count a run without a termination apart (they give it distance 300).
 
 Choices the paper leaves open or that differ from it: episodes are capped at 100 steps (paper
 scale; a climb down takes 9-59 steps holding DOWN); a lost life ends an episode; the mean
-distance of a cell averages its finite distances and counts the unscored (inf) ones apart
-(they are stored as JSON `Infinity`); pfrl requires the target-update interval (the paper's
+distance of a cell averages the finite distances of its terminations and counts the unscored
+(inf) ones apart (they are stored as JSON `Infinity`); pfrl requires the target-update interval (the paper's
 10) to be a multiple of the update interval 4, so DQNConfig's 8 is used.
 
 Run folder:
@@ -101,6 +104,14 @@ SCALES: dict[str, PolicyScale] = {
     "demo": PolicyScale(steps=1_000, epsilon_decay_steps=1_333, replay_size=5_000,
                         replay_start_size=250, executions=10, max_episode_steps=60,
                         arch="small", room_counts=(1, 4, 7), ladders=(0, 5, 11), seeds=(0, 1)),
+    # Figure 3 over the `study` classifiers: 5,000 steps per option, the fewest at which the
+    # cnn option of room 1's ladders ended by its own member's firing in most executions (seed
+    # 0, one room, 60-step episodes: 0/20, 0/20, 8/20 of the three ladders at 1,000 steps;
+    # 20/20, 17/20, 20/20 at 5,000), the paper's 100-step episodes, 20 executions, the demo's ladders and room
+    # counts, every seed of the classifier experiment.
+    "study": PolicyScale(steps=5_000, epsilon_decay_steps=6_667, replay_size=10_000,
+                         replay_start_size=250, executions=20, max_episode_steps=100,
+                         arch="small", room_counts=(1, 4, 7), ladders=(0, 5, 11), seeds=None),
 }
 
 @dataclass
@@ -114,7 +125,7 @@ class MontezumaPolicyConfig:
     out: Path = Path("runs/montezuma-policy")
     """Run folder (resumed if it exists)."""
     scale: str = "demo"
-    """demo (~10 min on 2 CPU cores) or paper."""
+    """demo (~10 min on 2 CPU cores), study (Figure 3 over the study classifiers) or paper."""
     seeds: tuple[int, ...] | None = None
     """Classifier seeds; none given: the scale's, else every seed of the classifier experiment."""
     methods: tuple[str, ...] | None = None
@@ -277,7 +288,7 @@ def run_cell(cell: Cell, classifiers: Path, scale: PolicyScale, dqn: DQNConfig, 
     summary = train_summary(option, runs, time.perf_counter() - start)
     rows = scored(option.evaluate(env, scale.executions, EVAL_EPSILON, np.random.default_rng(cell_seed(cell))),
                   cell.spec.base_room)
-    distances = np.array([r["distance"] for r in rows])
+    distances = np.array([r["distance"] for r in rows if r["fired"]], dtype=float)
     finite = distances[np.isfinite(distances)]
     return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
             "rooms": list(cell.rooms), "ladder": cell.ladder, "top_room": cell.spec.top_room,
@@ -369,26 +380,35 @@ TERMINATION_COLUMNS = ("method", "seed", "n_rooms", "ladder", "target_room", "ex
                        "fired", "died", "room", "x", "y", "in_target_room", "distance")
 
 
+def seed_distance(rows: list[dict[str, Any]], method: str, seed: int, n_rooms: int) -> float:
+    """One seed's Figure 3 point: the mean distance of its options' own terminations (executions
+    that stopped because the member fired, in a scored room) over its ladders; nan when none
+    fired. Executions cut by the step limit or a lost life are not terminations: the option
+    never said "here", so where the player happened to be is not the member's answer."""
+    d = np.array([e["distance"] for r in rows if r["method"] == method and r["seed"] == seed
+                  and r["n_rooms"] == n_rooms for e in r["executions"] if e["fired"]], dtype=float)
+    return float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else math.nan
+
+
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per method and room count: each seed's mean distance over its ladders' executions
-    (finite distances), then mean and std over seeds."""
+    """Per method and room count: each seed's mean termination distance (`seed_distance`),
+    then mean and std over the seeds with a termination; and how often the options fired."""
     summary = []
     for method in METHODS:
         for n in sorted({r["n_rooms"] for r in rows if r["method"] == method}):
             group = [r for r in rows if r["method"] == method and r["n_rooms"] == n]
-            per_seed = []
-            for seed in sorted({r["seed"] for r in group}):
-                d = np.array([e["distance"] for r in group if r["seed"] == seed
-                              for e in r["executions"]], dtype=float)
-                per_seed.append(float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else math.nan)
+            seeds = sorted({r["seed"] for r in group})
+            per_seed = np.array([seed_distance(group, method, s, n) for s in seeds])
             executions = [e for r in group for e in r["executions"]]
-            summary.append({"method": method, "n_rooms": n, "seeds": len(per_seed),
+            fired = [e for e in executions if e["fired"]]
+            summary.append({"method": method, "n_rooms": n, "seeds": len(seeds),
+                            "seeds_with_terminations": int(np.isfinite(per_seed).sum()),
                             "ladders": sorted({r["ladder"] for r in group}),
-                            "mean_distance_mean": float(np.nanmean(per_seed)),
-                            "mean_distance_std": float(np.nanstd(per_seed)),
-                            "executions": len(executions),
-                            "unscored": sum(not math.isfinite(e["distance"]) for e in executions),
-                            "fired_fraction": float(np.mean([e["fired"] for e in executions])),
+                            "mean_distance_mean": float(np.nanmean(per_seed)) if np.isfinite(per_seed).any() else math.nan,
+                            "mean_distance_std": float(np.nanstd(per_seed)) if np.isfinite(per_seed).any() else math.nan,
+                            "executions": len(executions), "terminations": len(fired),
+                            "unscored": sum(not math.isfinite(e["distance"]) for e in fired),
+                            "fired_fraction": len(fired) / len(executions),
                             "in_target_fraction": float(np.mean([e["in_target_room"]
                                                                  for e in executions]))})
     return summary

@@ -95,32 +95,39 @@ def figure2(results: Path, out: Path) -> Path:
 
 
 def figure3(results: Path, out: Path) -> Path:
-    """Figure 3: mean Manhattan distance from each termination to the nearest true ladder base,
-    against the number of training rooms (mean ± std over seeds), one line per method."""
+    """Figure 3: left, the mean Manhattan distance from each of the options' own terminations
+    to the nearest true ladder base against the number of training rooms (mean ± std over the
+    seeds with a termination); right, the fraction of executions that terminated at all, which
+    says how much each distance stands on."""
     record = read_results(results, "montezuma-policy")
     summary = record["summary"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, (ax, rate_ax) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     for method in ("cnn", "standard", "divdis"):
         points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
         if not points:
             continue
         x = np.array([e["n_rooms"] for e in points])
-        mean = np.array([e["mean_distance_mean"] for e in points])
-        std = np.array([e["mean_distance_std"] for e in points])
+        mean = np.array([e["mean_distance_mean"] for e in points], dtype=float)
+        std = np.array([e["mean_distance_std"] for e in points], dtype=float)
         colour, marker = STYLE[method]
         ax.plot(x, mean, color=colour, marker=marker, label=LABEL[method])
         ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.18, linewidth=0)
-    ax.set_xlabel("training rooms")
-    ax.set_ylabel("mean distance to nearest ladder base (px)")
-    ax.set_xticks(sorted({e["n_rooms"] for e in summary}))
+        rate_ax.plot(x, [e["fired_fraction"] for e in points], color=colour, marker=marker,
+                     label=LABEL[method])
+    ax.set_ylabel("distance of terminations to nearest ladder base (px)")
     ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
+    rate_ax.set_ylabel("executions ended by the member firing")
+    rate_ax.set_ylim(-0.02, 1.02)
+    for a in (ax, rate_ax):
+        a.set_xlabel("training rooms")
+        a.set_xticks(sorted({e["n_rooms"] for e in summary}))
+        a.grid(alpha=0.3)
     ax.legend(fontsize=8)
     seeds = max(e["seeds"] for e in summary)
     settings = record["settings"]
-    ax.set_title(f"ClimbDownLadder options, {settings['executions']} executions each, "
-                 f"{len(settings['ladders'])} ladder top(s)\n({settings['scale']} scale, "
-                 f"{settings['steps']} steps per option, mean ± std over {seeds} seed(s))", fontsize=9)
+    fig.suptitle(f"ClimbDownLadder options, {settings['executions']} executions each, "
+                 f"{len(settings['ladders'])} ladder top(s) ({settings['scale']} scale, "
+                 f"{settings['steps']:,} steps per option, mean ± std over {seeds} seed(s))", fontsize=9)
     fig.tight_layout()
     return save_png(fig, out, dpi=120)
 

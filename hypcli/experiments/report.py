@@ -196,10 +196,10 @@ def diversity_row(root: Path) -> tuple[Row, Path] | None:
     return None
 
 
-def _seed_distance(cells: list[dict[str, Any]], method: str, seed: int) -> float:
-    d = np.array([e["distance"] for c in cells if c["method"] == method and c["seed"] == seed
-                  and c["n_rooms"] == 1 for e in c["executions"]], dtype=float)
-    return float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else float("nan")
+def _terminations(cells: list[dict[str, Any]], method: str) -> tuple[int, int]:
+    """How many of a method's one-room executions ended by the member firing, and of how many."""
+    runs = [e for c in cells if c["method"] == method and c["n_rooms"] == 1 for e in c["executions"]]
+    return sum(bool(e["fired"]) for e in runs), len(runs)
 
 
 def figure3_row(results: dict[str, Any] | None) -> Row:
@@ -207,18 +207,23 @@ def figure3_row(results: dict[str, Any] | None) -> Row:
     crit = f"divdis mean distance at most {HALVED} x cnn's at one room (ratio per seed, then mean)"
     if results is None:
         return Row("Figure 3, one room", paper, "-", "not run", crit)
+    from hypcli.experiments.montezuma_policy import seed_distance
+
     cells = results["cells"]
     seeds = sorted({c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == "cnn"}
                    & {c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == "divdis"})
-    pairs = [(_seed_distance(cells, "divdis", s), _seed_distance(cells, "cnn", s)) for s in seeds]
+    pairs = [(seed_distance(cells, "divdis", s, 1), seed_distance(cells, "cnn", s, 1)) for s in seeds]
     pairs = [(d, c) for d, c in pairs if np.isfinite(d) and np.isfinite(c) and c > 0]
+    rates = "; ".join(f"{m} options terminated in {fired}/{n} executions"
+                      for m in ("cnn", "divdis") for fired, n in [_terminations(cells, m)])
     if not pairs:
-        return Row("Figure 3, one room", paper, "no scored cnn and divdis executions at one room",
-                   "not run", crit)
+        return Row("Figure 3, one room", paper, f"no seed with both cnn and divdis terminations at "
+                   f"one room ({rates})", "not run", crit)
     ratios = [d / c for d, c in pairs]
     ladders = sorted({c["ladder"] for c in cells if c["n_rooms"] == 1})
-    text = (f"divdis {fmt([d for d, _ in pairs])}, cnn {fmt([c for _, c in pairs])}; ratio "
-            f"{fmt(ratios)} ({len(pairs)} seeds, {len(ladders)} ladders)")
+    text = (f"divdis {fmt([d for d, _ in pairs])}, cnn {fmt([c for _, c in pairs])} (distance "
+            f"over own terminations); ratio {fmt(ratios)} ({len(pairs)} seeds, {len(ladders)} "
+            f"ladders); {rates}")
     return Row("Figure 3, one room", paper, text, verdict(mean_se(ratios)[0] <= HALVED), crit)
 
 

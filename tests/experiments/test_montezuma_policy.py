@@ -97,10 +97,34 @@ def test_tiny_run_writes_csv_json_and_figures(tiny_run: Path) -> None:
     summary = {(e["method"], e["n_rooms"]): e for e in record["summary"]}
     assert set(summary) == {("cnn", 1), ("divdis", 1)}
     for (method, _), entry in summary.items():
-        d = np.array([float(s["distance"]) for s in stops if s["method"] == method])
-        assert math.isclose(entry["mean_distance_mean"], d[np.isfinite(d)].mean())
+        own = [s for s in stops if s["method"] == method and s["fired"] == "True"]
+        d = np.array([float(s["distance"]) for s in own])
+        assert entry["terminations"] == len(own) and entry["executions"] == 6
+        if np.isfinite(d).any():
+            assert math.isclose(entry["mean_distance_mean"], d[np.isfinite(d)].mean())
+        else:
+            assert math.isnan(entry["mean_distance_mean"])
     for name in ("figure3.png", "figure4.png"):
         assert (tiny_run / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_distance_counts_only_the_options_own_terminations() -> None:
+    def run(distance: float, fired: bool) -> dict:
+        return {"distance": distance, "fired": fired, "in_target_room": True}
+
+    rows = [{"method": "cnn", "seed": 0, "n_rooms": 1, "ladder": 0,
+             "executions": [run(4.0, True), run(90.0, False), run(float("inf"), True)]},
+            {"method": "cnn", "seed": 0, "n_rooms": 1, "ladder": 5,
+             "executions": [run(8.0, True), run(60.0, False), run(70.0, False)]},
+            {"method": "cnn", "seed": 1, "n_rooms": 1, "ladder": 0,
+             "executions": [run(10.0, False)] * 3}]
+    assert montezuma_policy.seed_distance(rows, "cnn", 0, 1) == 6.0
+    assert math.isnan(montezuma_policy.seed_distance(rows, "cnn", 1, 1))
+    [entry] = montezuma_policy.summarize(rows)
+    assert entry["mean_distance_mean"] == 6.0 and entry["seeds"] == 2
+    assert entry["seeds_with_terminations"] == 1
+    assert entry["terminations"] == 3 and entry["executions"] == 9 and entry["unscored"] == 1
+    assert math.isclose(entry["fired_fraction"], 3 / 9)
 
 
 def test_resume_redoes_only_missing_cells_and_is_deterministic(tiny_run: Path, tmp_path: Path,
