@@ -136,7 +136,8 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
     """Figure 4: where the options of one ladder stopped, on the images of its top room and
     (a row below, when it differs) its base room; one column per method, for `n_rooms`
     training rooms (default: the most of the run). True ladder bases are marked; the title of
-    each panel counts the stops in that room and gives the mean distance of all stops."""
+    each panel counts the stops in that room and the terminations (the member fired) of all
+    stops, and gives the terminations' mean distance."""
     from hypcli.envs.ladders import LADDER_BASES, LADDERS
     from hypcli.envs.montezuma import ram_to_pixel, room_background
 
@@ -173,11 +174,11 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
             if tx is not None:
                 ax.scatter([tx], [ty], s=120, marker="^", color="yellow", edgecolors="black",
                            label="start (ladder top)")
-            distances = np.array([e["distance"] for e in stops], dtype=float)
+            distances = np.array([e["distance"] for e in stops if e["fired"]], dtype=float)
             finite = distances[np.isfinite(distances)]
             mean = f"{finite.mean():.1f}" if len(finite) else "n/a"
-            ax.set_title(f"{LABEL[method]}\nroom {room}: {len(here)}/{len(stops)} stops; mean "
-                         f"distance {mean}", fontsize=8)
+            ax.set_title(f"{LABEL[method]}\nroom {room}: {len(here)}/{len(stops)} stops; "
+                         f"{len(distances)} terminations, mean distance {mean}", fontsize=8)
             ax.set_xticks([])
             ax.set_yticks([])
     unique: dict[str, Any] = {}
