@@ -8,12 +8,19 @@ standard error over seeds) and its advantage over the CNN of the same seed and s
 The weights are read from each run's recorded classifier settings, so a table row always
 names what was trained. No label of the evaluation set is used in training.
 
-Output folder: diversity.csv, diversity.json (rows, the runs read, provenance) and
-diversity.png.
+The evaluation set both picks each run's best member and scores it, and the study then picks
+the best of many settings on the same numbers, so its winner is flattered twice. The study
+therefore re-scores every one-room run's chosen member on a fresh labeled set of all ladder
+rooms (collection seed CONFIRM_SEED, the evaluation set's density; no classifier step has seen
+it): the `confirmed_*` columns. A setting's edge that survives there is not selection.
+
+Output folder: diversity.csv, diversity.json (rows, the runs read, provenance), diversity.png
+and data/confirm.h5 (the fresh set).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +32,11 @@ from hypcli.provenance import find_records, provenance, write_csv, write_json
 FORMAT = "hypcli.experiments.montezuma_diversity"
 CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
 METRIC = "best_balanced_accuracy"
+CONFIRM_SEED = 3  # the classifier experiments collect with seeds 0 (train), 1 (eval), 2 (unlabeled)
+CONFIRM_ROOMS = 1  # the step count re-scored: the paper's claim is about one room
 COLUMNS = ("setting", "method", "diversity_weight", "marginal_weight", "n_rooms", "seeds",
-           "mean", "se", "advantage_mean", "advantage_se", "advantage_seeds")
+           "mean", "se", "advantage_mean", "advantage_se", "advantage_seeds",
+           "confirmed_mean", "confirmed_se", "confirmed_advantage_mean", "confirmed_advantage_se")
 
 
 def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
@@ -39,42 +49,84 @@ def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
             "marginal_weight": marginal}
 
 
-def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
-    """Every finished cell of the classifier experiments under `folders`, with its setting."""
+def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[tuple[Path, dict[str, Any]]]]:
+    """Every finished cell of the classifier experiments under `folders`, with its setting and
+    where its classifier run lies; and the results.json files read."""
     cells, sources = [], []
     for folder in folders:
         for path, record in find_records(folder, "results.json", CLASSIFIER_FORMAT):
             classifier = record["settings"]["classifier"]
-            sources.append(str(path))
+            sources.append((path, record))
             for cell in record["cells"]:
                 cells.append({**setting(cell["method"], classifier), "seed": cell["seed"],
-                              "n_rooms": cell["n_rooms"], "value": float(cell[METRIC])})
+                              "n_rooms": cell["n_rooms"], "value": float(cell[METRIC]),
+                              "run": path.parent / cell["classifier_run"],
+                              "best_member": int(cell["best_member"])})
     if not cells:
         raise HypError(f"no `hyp montezuma-classifier` results under {', '.join(map(str, folders))}")
     return cells, sources
 
 
+def fresh_eval_set(sources: list[tuple[Path, dict[str, Any]]], out: Path, show_progress: bool) -> Any:
+    """The fresh labeled set of all ladder rooms, collected once into `out`/data/confirm.h5 at
+    the evaluation density the experiments share."""
+    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
+    from hypcli.data.schema import open_dataset
+
+    densities = {json.dumps({k: v for k, v in record["settings"]["collection"]["eval"].items()
+                             if k != "seed"}, sort_keys=True) for _, record in sources}
+    if len(densities) != 1:
+        raise HypError("the classifier experiments were scored on evaluation sets of different "
+                       "densities; a study compares runs of one scale")
+    density = json.loads(densities.pop())
+    rooms = sorted({r for _, record in sources for r in record["settings"]["eval_rooms"]})
+    path = out / "data" / "confirm.h5"
+    if not path.is_file():
+        collect_montezuma(MontezumaCollectConfig(rooms=rooms, out=path, unlabeled=False,
+                                                 seed=CONFIRM_SEED, **density),
+                          show_progress=show_progress)
+    return open_dataset(path)
+
+
+def confirm(cells: list[dict[str, Any]], data: Any) -> None:
+    """Score each one-room cell's chosen member on the fresh set (`confirmed`, in place)."""
+    from hypcli.classifiers import load_classifier_run
+    from hypcli.experiments.montezuma_classifier import SUBGOAL, member_scores
+
+    truth = data.labels[SUBGOAL] == 1
+    for c in cells:
+        if c["n_rooms"] == CONFIRM_ROOMS:
+            prob = load_classifier_run(c["run"]).predict(data.observations, SUBGOAL)
+            c["confirmed"] = float(member_scores(prob[:, [c["best_member"]]], truth)[1][0])
+
+
 def _mean_se(values: list[float]) -> tuple[float, float]:
     a = np.asarray(values, dtype=float)
+    if not len(a):
+        return float("nan"), float("nan")
     return float(a.mean()), float(a.std(ddof=1) / np.sqrt(len(a))) if len(a) > 1 else float("nan")
 
 
 def diversity_table(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per setting and step count: mean and s.e. over seeds of the best member's
-    balanced accuracy, and of its advantage over the CNN at the same seed and step count."""
-    cnn = {(c["seed"], c["n_rooms"]): c["value"] for c in cells if c["method"] == "cnn"}
+    balanced accuracy, and of its advantage over the CNN at the same seed and step count; the
+    same on the fresh set where the cells were confirmed."""
     groups: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for c in cells:
         groups.setdefault((c["setting"], c["n_rooms"]), []).append(c)
     rows = []
     for (name, n_rooms), group in sorted(groups.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        by_seed = {c["seed"]: c["value"] for c in group}
-        mean, se = _mean_se(list(by_seed.values()))
-        gains = [v - cnn[(s, n_rooms)] for s, v in by_seed.items() if (s, n_rooms) in cnn]
-        gain, gain_se = _mean_se(gains) if gains else (float("nan"), float("nan"))
-        rows.append({**{k: group[0][k] for k in ("setting", "method", "diversity_weight", "marginal_weight")},
-                     "n_rooms": n_rooms, "seeds": len(by_seed), "mean": mean, "se": se,
-                     "advantage_mean": gain, "advantage_se": gain_se, "advantage_seeds": len(gains)})
+        row = {**{k: group[0][k] for k in ("setting", "method", "diversity_weight", "marginal_weight")},
+               "n_rooms": n_rooms, "seeds": len({c["seed"] for c in group})}
+        for key, prefix in (("value", ""), ("confirmed", "confirmed_")):
+            cnn = {(c["seed"], c["n_rooms"]): c[key] for c in cells if c["method"] == "cnn" and key in c}
+            by_seed = {c["seed"]: c[key] for c in group if key in c}
+            gains = [v - cnn[(s, n_rooms)] for s, v in by_seed.items() if (s, n_rooms) in cnn]
+            row[f"{prefix}mean"], row[f"{prefix}se"] = _mean_se(list(by_seed.values()))
+            row[f"{prefix}advantage_mean"], row[f"{prefix}advantage_se"] = _mean_se(gains)
+            if not prefix:
+                row["advantage_seeds"] = len(gains)
+        rows.append(row)
     return rows
 
 
@@ -85,17 +137,21 @@ def best_advantage(rows: list[dict[str, Any]], n_rooms: int = 1) -> dict[str, An
     return max(ensembles, key=lambda r: r["advantage_mean"]) if ensembles else None
 
 
-def write_study(folders: list[Path], out: Path) -> Path:
-    """Tabulate and draw the study of the runs under `folders` into the folder `out`."""
+def write_study(folders: list[Path], out: Path, show_progress: bool = False) -> Path:
+    """Tabulate, confirm on a fresh set and draw the study of the runs under `folders` into
+    the folder `out`."""
     from hypcli.experiments.plots_montezuma import diversity_figure
 
     cells, sources = read_cells(folders)
-    rows = diversity_table(cells)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    confirm(cells, fresh_eval_set(sources, out, show_progress))
+    rows = diversity_table(cells)
     write_csv(out / "diversity.csv", COLUMNS, rows)
     write_json(out / "diversity.json", {"format": FORMAT, "metric": METRIC, "rows": rows,
-                                        "best_one_room": best_advantage(rows), "results": sources,
+                                        "best_one_room": best_advantage(rows),
+                                        "confirm_seed": CONFIRM_SEED,
+                                        "results": [str(path) for path, _ in sources],
                                         "provenance": provenance()})
     diversity_figure(rows, out / "diversity.png")
     return out

@@ -182,17 +182,21 @@ def diversity_row(root: Path) -> tuple[Row, Path] | None:
         paper = ("Figure 2 (diversity study): some diversity setting gives the ensemble's best "
                  "member a clear edge over the CNN at one room.")
         crit = (f"the best ensemble setting's best member at least {CLEAR_GAP} above cnn at one "
-                f"room step (mean over seeds of the per-seed difference)")
+                f"room step (mean over seeds of the per-seed difference), on the evaluation set "
+                f"and again on the fresh set")
         best = record.get("best_one_room")
         settings = sorted({r["setting"] for r in record["rows"] if r["method"] != "cnn"})
         if best is None:
             return Row("Diversity study, one room", paper, "no cnn cells to compare with",
                        "not run", crit), path
+        fresh = best.get("confirmed_advantage_mean", float("nan"))
         text = (f"best of {len(settings)} ensemble settings: {best['setting']}, "
                 f"{best['mean']:.3f} ± {best['se']:.3f}, {best['advantage_mean']:+.3f} ± "
-                f"{best['advantage_se']:.3f} over cnn ({best['advantage_seeds']} seeds)")
+                f"{best['advantage_se']:.3f} over cnn ({best['advantage_seeds']} seeds); on a "
+                f"fresh labeled set, {best.get('confirmed_mean', float('nan')):.3f}, {fresh:+.3f} ± "
+                f"{best.get('confirmed_advantage_se', float('nan')):.3f} over cnn")
         return Row("Diversity study, one room", paper, text,
-                   verdict(best["advantage_mean"] >= CLEAR_GAP), crit), path
+                   verdict(best["advantage_mean"] >= CLEAR_GAP and fresh >= CLEAR_GAP), crit), path
     return None
 
 

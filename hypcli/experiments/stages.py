@@ -448,7 +448,7 @@ STAGE_TYPES: dict[str, StageType] = {s.name: s for s in (
               _build_montezuma_policy, _run_montezuma_policy, _estimate_montezuma_policy,
               resumable=True),
     StageType("montezuma-diversity", "the diversity study: best member against cnn per setting",
-              _build_montezuma_diversity, _run_montezuma_diversity, _seconds(10.0), aggregate=True),
+              _build_montezuma_diversity, _run_montezuma_diversity, _seconds(600.0), aggregate=True),
     StageType("report", "hyp report: report.md, each claim of the paper checked",
               _build_report, _run_report, _seconds(20.0), aggregate=True),
 )}
