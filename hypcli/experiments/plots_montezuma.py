@@ -195,7 +195,8 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
 
 def diversity_figure(rows: list[dict[str, Any]], out: Path) -> Path:
     """The diversity study: best-member balanced accuracy (mean ± s.e. over seeds) against the
-    diversity weight, one panel per step count; cnn and standard as horizontal bands."""
+    diversity weight, one panel per step count; cnn and standard as horizontal bands; dotted,
+    with hollow markers, the same members re-scored on the fresh set (one room only)."""
     counts = sorted({r["n_rooms"] for r in rows})
     fig, axes = plt.subplots(1, len(counts), figsize=(5.6 * len(counts), 4.2), squeeze=False)
     lines = {"divdis, marginal 0": ("divdis", 0.0), "divdis, marginal 1": ("divdis", 1.0),
@@ -208,6 +209,9 @@ def diversity_figure(rows: list[dict[str, Any]], out: Path) -> Path:
                 ax.axhline(r["mean"], color=colour, linewidth=1.5, label=f"{LABEL[method]} ({r['seeds']} seeds)")
                 se = r["se"] if np.isfinite(r["se"]) else 0.0
                 ax.axhspan(r["mean"] - se, r["mean"] + se, color=colour, alpha=0.15, linewidth=0)
+                if np.isfinite(r.get("confirmed_mean", np.nan)):
+                    ax.axhline(r["confirmed_mean"], color=colour, linestyle=":", linewidth=1,
+                               label=f"{LABEL[method]}, fresh set")
         for name, (method, marginal) in lines.items():
             points = sorted((r for r in here if r["method"] == method
                              and (marginal is None or r["marginal_weight"] == marginal)),
@@ -221,6 +225,10 @@ def diversity_figure(rows: list[dict[str, Any]], out: Path) -> Path:
             style = "--" if marginal else "-"
             ax.errorbar(x, mean, yerr=se, color=colour, marker=marker, linestyle=style, capsize=3,
                         label=name)
+            fresh = np.array([r.get("confirmed_mean", np.nan) for r in points], dtype=float)
+            if np.isfinite(fresh).any():
+                ax.plot(x, fresh, color=colour, marker=marker, markerfacecolor="none",
+                        linestyle=":", linewidth=1, label=f"{name}, fresh set")
         ax.set_xscale("symlog", linthresh=1e-4)
         ax.axhline(0.5, color="black", linestyle=":", linewidth=1)
         ax.set_xlabel("diversity weight (0, then log scale)")
@@ -228,8 +236,8 @@ def diversity_figure(rows: list[dict[str, Any]], out: Path) -> Path:
         ax.set_title(f"after {n_rooms} room step(s)", fontsize=10)
         ax.grid(alpha=0.3)
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle("ClimbDownLadder: does diversity give the ensembles' best member an edge?",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     return save_png(fig, out, dpi=120)
