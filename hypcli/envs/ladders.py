@@ -160,6 +160,13 @@ class Termination:
     distance: float
 
 
+def mean_termination_distance(executions: list[dict]) -> float:
+    """Mean distance over the executions an option ended by firing, in a room that can be
+    scored (finite distance); nan when there is none. Figure 3's measure, per cell and per seed."""
+    d = np.array([e["distance"] for e in executions if e["fired"]], dtype=float)
+    return float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else math.nan
+
+
 def termination_distance(room: int, x: int, y: int, target_room: int) -> Termination:
     """Score one termination: Manhattan distance to the nearest base of `target_room`.
 

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypcli.envs.ladders import LADDERS, Ladder, termination_distance
+from hypcli.envs.ladders import LADDERS, Ladder, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
 from hypcli.experiments.montezuma_classifier import read_experiment
@@ -289,14 +289,14 @@ def run_cell(cell: Cell, classifiers: Path, scale: PolicyScale, dqn: DQNConfig, 
     rows = scored(option.evaluate(env, scale.executions, EVAL_EPSILON, np.random.default_rng(cell_seed(cell))),
                   cell.spec.base_room)
     distances = np.array([r["distance"] for r in rows if r["fired"]], dtype=float)
-    finite = distances[np.isfinite(distances)]
+    mean = mean_termination_distance(rows)
     return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
             "rooms": list(cell.rooms), "ladder": cell.ladder, "top_room": cell.spec.top_room,
             "top": list(cell.spec.top), "target_room": cell.spec.base_room,
             "target_seen": cell.spec.base_room in cell.rooms, "member": cell.member,
             "classifier_run": cell.classifier_run, **summary, "executions": rows,
-            "mean_distance": float(finite.mean()) if len(finite) else math.inf,
-            "unscored": int(len(distances) - len(finite)),
+            "mean_distance": mean if math.isfinite(mean) else math.inf,
+            "unscored": int(np.sum(~np.isfinite(distances))),
             "fired_fraction": float(np.mean([r["fired"] for r in rows])),
             "died_fraction": float(np.mean([r["died"] for r in rows])),
             "in_target_fraction": float(np.mean([r["in_target_room"] for r in rows])),
@@ -385,9 +385,8 @@ def seed_distance(rows: list[dict[str, Any]], method: str, seed: int, n_rooms: i
     that stopped because the member fired, in a scored room) over its ladders; nan when none
     fired. Executions cut by the step limit or a lost life are not terminations: the option
     never said "here", so where the player happened to be is not the member's answer."""
-    d = np.array([e["distance"] for r in rows if r["method"] == method and r["seed"] == seed
-                  and r["n_rooms"] == n_rooms for e in r["executions"] if e["fired"]], dtype=float)
-    return float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else math.nan
+    return mean_termination_distance([e for r in rows if r["method"] == method and r["seed"] == seed
+                                      and r["n_rooms"] == n_rooms for e in r["executions"]])
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -138,7 +138,7 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
     training rooms (default: the most of the run). True ladder bases are marked; the title of
     each panel counts the stops in that room and the terminations (the member fired) of all
     stops, and gives the terminations' mean distance."""
-    from hypcli.envs.ladders import LADDER_BASES, LADDERS
+    from hypcli.envs.ladders import LADDER_BASES, LADDERS, mean_termination_distance
     from hypcli.envs.montezuma import ram_to_pixel, room_background
 
     record = read_results(results, "montezuma-policy")
@@ -174,11 +174,10 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
             if tx is not None:
                 ax.scatter([tx], [ty], s=120, marker="^", color="yellow", edgecolors="black",
                            label="start (ladder top)")
-            distances = np.array([e["distance"] for e in stops if e["fired"]], dtype=float)
-            finite = distances[np.isfinite(distances)]
-            mean = f"{finite.mean():.1f}" if len(finite) else "n/a"
+            mean = mean_termination_distance(stops)
             ax.set_title(f"{LABEL[method]}\nroom {room}: {len(here)}/{len(stops)} stops; "
-                         f"{len(distances)} terminations, mean distance {mean}", fontsize=8)
+                         f"{sum(e['fired'] for e in stops)} terminations, mean distance "
+                         f"{f'{mean:.1f}' if np.isfinite(mean) else 'n/a'}", fontsize=8)
             ax.set_xticks([])
             ax.set_yticks([])
     unique: dict[str, Any] = {}

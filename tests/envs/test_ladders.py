@@ -10,7 +10,7 @@ import pytest
 from hypcli.envs.ladders import (BASE_ROOMS, LADDER_BASES, LADDER_ROOMS, LADDER_TOPS, LADDERS,
                                  NO_LADDER_ROOMS, ROOM_GROUPS, ROOM_ORDER, X_WINDOW, Y_WINDOW,
                                  Ladder, at_base, base_distance, labels, ladder_from,
-                                 termination_distance)
+                                 mean_termination_distance, termination_distance)
 from hypcli.envs.montezuma import NUM_ROOMS, MontezumaSim, climb_down, ladder_probe
 from hypcli.errors import HypError
 
@@ -110,3 +110,13 @@ def test_termination_distance() -> None:
         termination_distance(1, 77, 235, target_room=8)
     with pytest.raises(HypError, match="unknown room"):
         termination_distance(40, 77, 235, target_room=6)
+
+
+def test_mean_termination_distance_counts_only_scored_terminations() -> None:
+    """Figure 3's measure: executions that did not fire, and terminations in a room that cannot
+    be scored (infinite distance), are left out; with none left it is nan."""
+    runs = [{"fired": True, "distance": 2.0}, {"fired": False, "distance": 0.0},
+            {"fired": True, "distance": math.inf}, {"fired": True, "distance": 6.0}]
+    assert mean_termination_distance(runs) == 4.0
+    assert math.isnan(mean_termination_distance(runs[1:3]))
+    assert math.isnan(mean_termination_distance([]))
