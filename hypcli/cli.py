@@ -260,7 +260,8 @@ def saliency_cmd(
 DQN_SETTINGS: dict[str, dict[str, Any]] = {
     "count_bonus": {"lo": 0.0}, "exploration": {}, "count_over": {},
     "epsilon_decay_steps": {"lo": 1}, "replay_start_size": {"lo": 1},
-    "target_update_interval": {"lo": 1}, "epsilon_from_reward": {}}
+    "target_update_interval": {"lo": 1}, "epsilon_from_reward": {},
+    "epsilon_rewards": {"lo": 1}}
 """The options' DQN settings that train-options and run-agent take, with their bounds."""
 
 

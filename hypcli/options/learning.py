@@ -71,20 +71,25 @@ class RewardHeldEpsilonGreedy:
     subgoal lies beyond the door spends its exploration while the door is still locked, and is
     nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
     subgoal (GoToGoal on tasks 3 and 5 with seed 2; README, "Where the option agent stands").
-    Here epsilon stays at its start until `rewarded(t)` is first called and then decays over the
-    steps since. The draws are pfrl's: one `np.random.rand()` per action.
+    Here epsilon stays at its start until `rewarded(t)` has been called `rewards_to_start`
+    times and then decays over the steps since. The draws are pfrl's: one `np.random.rand()`
+    per action.
     """
 
     def __init__(self, start_epsilon: float, end_epsilon: float, decay_steps: int,
-                 random_action_func: Callable[[], int]) -> None:
+                 random_action_func: Callable[[], int], rewards_to_start: int = 1) -> None:
         self.start_epsilon, self.end_epsilon, self.decay_steps = start_epsilon, end_epsilon, decay_steps
         self.random_action_func = random_action_func
+        self.rewards_to_start = rewards_to_start
         self.epsilon = start_epsilon
+        self.rewards = 0
         self.rewarded_at: int | None = None
 
     def rewarded(self, t: int) -> None:
-        """The learner was rewarded at its step `t`; the first call starts the decay."""
-        if self.rewarded_at is None:
+        """The learner was rewarded at its step `t`; the `rewards_to_start`-th call starts the
+        decay."""
+        self.rewards += 1
+        if self.rewarded_at is None and self.rewards >= self.rewards_to_start:
             self.rewarded_at = int(t)
 
     def compute_epsilon(self, t: int) -> float:
@@ -100,24 +105,27 @@ class RewardHeldEpsilonGreedy:
         return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
 
 
-def rewarded_steps(explorers: list) -> list[int | None]:
-    """Each explorer's step of first reward (None: not yet, or pfrl's decay), for snapshots."""
-    return [getattr(e, "rewarded_at", None) for e in explorers]
+def rewarded_steps(explorers: list) -> list[tuple[int | None, int]]:
+    """Each explorer's step where its decay started (None: not yet, or pfrl's decay) and its
+    reward count, for snapshots."""
+    return [(getattr(e, "rewarded_at", None), getattr(e, "rewards", 0)) for e in explorers]
 
 
-def set_rewarded_steps(explorers: list, steps: list[int | None]) -> None:
-    """Put back what `rewarded_steps` saved."""
-    for explorer, step in zip(explorers, steps):
+def set_rewarded_steps(explorers: list, saved: list) -> None:
+    """Put back what `rewarded_steps` saved (or, from older snapshots, the step alone)."""
+    for explorer, entry in zip(explorers, saved):
         if isinstance(explorer, RewardHeldEpsilonGreedy):
-            explorer.rewarded_at = step
+            step, rewards = entry if isinstance(entry, (tuple, list)) else (entry, int(entry is not None))
+            explorer.rewarded_at, explorer.rewards = step, rewards
 
 
 def epsilon_greedy(config, n_actions: int):
     """The DQN config's linear epsilon decay: pfrl's, or with `epsilon_from_reward` one that
-    starts at the first reward."""
+    starts at the `epsilon_rewards`-th reward."""
     if config.epsilon_from_reward:
         return RewardHeldEpsilonGreedy(config.epsilon_start, config.epsilon_end,
-                                       config.epsilon_decay_steps, RandomAction(n_actions))
+                                       config.epsilon_decay_steps, RandomAction(n_actions),
+                                       config.epsilon_rewards)
     pfrl = import_pfrl()
     return pfrl.explorers.LinearDecayEpsilonGreedy(
         config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,

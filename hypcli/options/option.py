@@ -94,14 +94,18 @@ class DQNConfig:
     """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
     action of a counted state) or uniform."""
     epsilon_from_reward: bool = True
-    """Start an option's epsilon decay only once it is first rewarded (its subgoal reached by a
-    step it learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
+    """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
+    learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
+    epsilon_rewards: int = 1
+    """With `epsilon_from_reward`: the reward count that starts the decay (1: the first)."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:
             raise HypError(f"unknown count_over '{self.count_over}'; choose one of {', '.join(COUNT_OVER)}")
         if self.exploration not in EXPLORATION:
             raise HypError(f"unknown exploration '{self.exploration}'; choose one of {', '.join(EXPLORATION)}")
+        if self.epsilon_rewards < 1:
+            raise HypError(f"epsilon_rewards must be at least 1, not {self.epsilon_rewards}")
 
     @classmethod
     def preset(cls, domain: str) -> DQNConfig:
