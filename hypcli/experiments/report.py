@@ -143,6 +143,9 @@ def figure2_rows(results: dict[str, Any] | None) -> list[Row]:
         return [Row("Figure 2, one room", paper1, "-", "not run", crit1),
                 Row("Figure 2, more rooms", paper2, "-", "not run", crit2)]
     cells, key = results["cells"], "best_balanced_accuracy"
+    cls = results.get("settings", {}).get("classifier", {})
+    setting = "".join(f", {name} weight {cls[field]:g}" for name, field in
+                      (("diversity", "diversity_weight"), ("marginal", "marginal_weight")) if field in cls)
     one = {m: _per_seed(cells, m, 1, key) for m in ("cnn", "standard", "divdis")}
     rows = []
     ens = [m for m in ("standard", "divdis") if one[m]]
@@ -152,7 +155,7 @@ def figure2_rows(results: dict[str, Any] | None) -> list[Row]:
         ok = abs(cnn - 0.5) <= CHANCE_BAND and mean_se(one[best])[0] - cnn >= CLEAR_GAP
         text = "; ".join(f"{m} {fmt(v)}" for m, v in one.items() if v)
         rows.append(Row("Figure 2, one room", paper1,
-                        f"{text} (best-member balanced accuracy, {len(one['cnn'])} seeds)",
+                        f"{text} (best-member balanced accuracy, {len(one['cnn'])} seeds{setting})",
                         verdict(ok), crit1))
     else:
         rows.append(Row("Figure 2, one room", paper1, "no cnn or ensemble cell at one room",

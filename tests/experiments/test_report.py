@@ -63,7 +63,8 @@ def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: d
         folder.mkdir(parents=True)
         (folder / "results.json").write_text(json.dumps({
             "format": "hypcli.experiments.montezuma_classifier", "seeds": [seed],
-            "settings": {"scale": "demo", "rooms": [[1], [0]], "eval_rooms": [1, 0]},
+            "settings": {"scale": "demo", "rooms": [[1], [0]], "eval_rooms": [1, 0],
+                         "classifier": {"diversity_weight": 3e-4, "marginal_weight": 0.0}},
             "majority_accuracy": 0.8, "cells": cells}))
         pcells = [{"method": m, "seed": seed, "n_rooms": 1, "ladder": 0, "rooms": [1],
                    "executions": [{"distance": d + seed, "fired": True, "in_target_room": True}
@@ -99,6 +100,7 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
     assert set(_verdicts(path).values()) == {"does not hold"}
     text = path.read_text()
     assert "(2 seeds, tasks 3,4; 2,000 env steps)" in text and "(3 seeds" in text
+    assert "(best-member balanced accuracy, 3 seeds, diversity weight 0.0003, marginal weight 0)" in text
     for figure in ("figure2.png", "figure3.png", "figure5.png", "figure6.png"):
         assert (tmp_path / "out" / figure).is_file() and f"]({figure})" in text
 
