@@ -52,7 +52,10 @@ class DQNConfig:
     (`epsilon_from_reward`; the paper's is False). Ground-truth options, seed 2, 100k steps:
     on tasks 3, 5 and 8 GoToGoal's epsilon had decayed before the door first opened, and the
     agent ended at 0.100, 0.595 and 0.000; with the decay held until the first reward, tasks 3
-    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands").
+    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands"). Starting it at
+    the 10th reward instead (`epsilon_rewards`, spec doormultikey-epsilon-rewards) rescued the
+    one failing run of 21 on tasks 3-9 (task 3, seed 1: 0.061 -> 0.968) but lost two others
+    (task 3 seed 2, task 8 seed 1) and reached 0.8 later, so the default stays at the first.
 
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
     which pfrl requires. The nearest legal value, 8, is not sound here: so short an
@@ -97,7 +100,8 @@ class DQNConfig:
     """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
     learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
     epsilon_rewards: int = 1
-    """With `epsilon_from_reward`: the reward count that starts the decay (1: the first)."""
+    """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
+    measured worse on tasks 3-9)."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:
