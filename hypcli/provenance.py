@@ -121,14 +121,26 @@ def save_png(fig: Any, path: Path, dpi: int) -> Path:
     return path
 
 
-def jsonable(value: Any) -> Any:
-    """A config as plain JSON values: dataclasses as dicts, paths as strings, tuples as lists."""
+NEUTRAL = "neutral"
+"""Field metadata of a setting added after runs were made: the value at which it behaves as the
+code did before it existed (`field(default=1, metadata={NEUTRAL: 1})`)."""
+
+
+def jsonable(value: Any, drop_neutral: bool = False) -> Any:
+    """A config as plain JSON values: dataclasses as dicts, paths as strings, tuples as lists.
+
+    `drop_neutral` leaves out each field at its NEUTRAL value: the record a sweep digests, so
+    that adding a setting does not make finished cells run again.
+    """
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: jsonable(getattr(value, f.name), drop_neutral)
+                for f in dataclasses.fields(value)
+                if not (drop_neutral and NEUTRAL in f.metadata
+                        and getattr(value, f.name) == f.metadata[NEUTRAL])}
     if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v, drop_neutral) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
+        return [jsonable(v, drop_neutral) for v in value]
     if isinstance(value, Path):
         return str(value)
     return value

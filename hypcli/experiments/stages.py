@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 from hypcli.errors import HypError
-from hypcli.provenance import jsonable
 
 Inputs = dict[str, tuple[str, dict[str, Any]]]
 
@@ -44,7 +43,8 @@ the option DQN on frame replay (README benchmarks)."""
 class StageType:
     """How a sweep runs one kind of stage.
 
-    `build(params, folder)` -> the JSON config record; `run(config, folder)` -> the output path;
+    `build(params, folder)` -> the stage's config, a dataclass or a JSON record (the sweep keeps
+    it as JSON); `run(config, folder)` -> the output path;
     `estimate(config, inputs)` -> CPU-seconds, where `inputs` maps the output path of each
     upstream cell to its (stage type, config), for inputs that do not exist yet. `resumable`: a cell killed midway continues in its
     folder (the stage resumes itself) instead of starting over. `aggregate`: the stage reads
@@ -53,7 +53,7 @@ class StageType:
 
     name: str
     help: str
-    build: Callable[[dict[str, Any], Path], dict[str, Any]]
+    build: Callable[[dict[str, Any], Path], Any]
     run: Callable[[dict[str, Any], Path], Path]
     estimate: Callable[[dict[str, Any], Inputs], float]
     resumable: bool = False
@@ -126,13 +126,13 @@ def _minigrid_states(seeds: list[int], size: int, random_placements: int) -> int
     return sum(len(systematic_states(make_layout(s, size))) + random_placements for s in seeds)
 
 
-def _build_collect_minigrid(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _build_collect_minigrid(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.data.collect_minigrid import MiniGridCollectConfig
 
     config = make_config(MiniGridCollectConfig, params, "collect-minigrid",
                          out=folder / "data.h5", force=True)
     config.seeds = list(config.seeds)
-    return jsonable(config)
+    return config
 
 
 def _run_collect_minigrid(config: dict[str, Any], folder: Path) -> Path:
@@ -209,10 +209,10 @@ def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float
     return cls["epochs"] * states * members * factor / rate
 
 
-def _build_train_options(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _build_train_options(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.options import TrainOptionsConfig
 
-    return jsonable(make_config(TrainOptionsConfig, params, "train-options", out=folder, force=True))
+    return make_config(TrainOptionsConfig, params, "train-options", out=folder, force=True)
 
 
 def _run_train_options(config: dict[str, Any], folder: Path) -> Path:
@@ -244,7 +244,7 @@ def _estimate_train_options(config: dict[str, Any], inputs: Inputs) -> float:
         / RATES["agent_env_steps_per_s"]
 
 
-def _build_run_agent(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _build_run_agent(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.agent import AgentConfig
 
     if "options" in params:
@@ -253,7 +253,7 @@ def _build_run_agent(params: dict[str, Any], folder: Path) -> dict[str, Any]:
     config = make_config(AgentConfig, params, "run-agent", out=folder, force=True)
     if config.options_dir is not None and (Path(config.options_dir) / "options").is_dir():
         config.options_dir = Path(config.options_dir) / "options"
-    return jsonable(config)
+    return config
 
 
 def _run_run_agent(config: dict[str, Any], folder: Path) -> Path:
@@ -321,12 +321,12 @@ def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
 
 # -- Montezuma ----------------------------------------------------------------------------------------
 
-def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, check_config
 
     config = make_config(MontezumaClassifierConfig, params, "montezuma-classifier", out=folder,
                          force=False, show_progress=False)
-    return jsonable(check_config(config))
+    return check_config(config)
 
 
 def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
@@ -362,13 +362,13 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     return seconds
 
 
-def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
 
     config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
                          force=False, show_progress=False)
     config.resolved_scale()
-    return jsonable(config)
+    return config
 
 
 def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:

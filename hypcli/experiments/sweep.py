@@ -63,7 +63,7 @@ from hypcli.errors import HypError
 from hypcli.experiments.stages import RATES, STAGE_TYPES, Inputs
 from hypcli.progress import format_seconds
 from hypcli.runfolder import is_complete
-from hypcli.provenance import provenance, write_json, write_text
+from hypcli.provenance import jsonable, provenance, write_json, write_text
 
 SPEC_KEYS = {"name", "description", "runs", "vars", "axes", "stages"}
 STAGE_KEYS = {"name", "type", "over", "axes", "key", "params", "after"}
@@ -358,12 +358,13 @@ def plan(spec: Spec) -> list[Cell]:
             cell.deps = sorted(set(cell.deps))
             if cell.type.name == "report" and "runs" not in params:
                 params["runs"] = str(spec.runs)
-            cell.config = cell.type.build(params, folder)
+            built = cell.type.build(params, folder)
+            cell.config = jsonable(built)
             cell.output = str(_output_path(stage.type, folder))
             inputs: Inputs = {cells[d].output: (cells[d].stage.type, cells[d].config)
                               for d in cell.deps}
             cell.estimate = float(cell.type.estimate(cell.config, inputs))
-            cell.digest = digest({"type": stage.type, "config": cell.config,
+            cell.digest = digest({"type": stage.type, "config": jsonable(built, drop_neutral=True),
                                   "inputs": [cells[d].digest for d in cell.deps]})
             stage_cells.append(cell)
         if len({c.key for c in stage_cells}) != len(stage_cells):

@@ -25,7 +25,7 @@ from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.options.termination import Termination
 from hypcli.progress import OnProgress
-from hypcli.provenance import atomic_path
+from hypcli.provenance import NEUTRAL, atomic_path
 
 
 class OptionEnv(Protocol):
@@ -99,7 +99,7 @@ class DQNConfig:
     epsilon_from_reward: bool = True
     """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
     learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
-    epsilon_rewards: int = 1
+    epsilon_rewards: int = field(default=1, metadata={NEUTRAL: 1})
     """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
     measured worse on tasks 3-9)."""
 

@@ -19,6 +19,7 @@ import torch
 ray = pytest.importorskip("ray")
 
 from hypcli.experiments.sweep import load_spec, marker, parse_spec, plan, run_sweep  # noqa: E402
+from hypcli.provenance import jsonable  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -177,6 +178,30 @@ def test_plan_resolves_refs_templates_and_digests(tmp_path) -> None:
     assert other["classifiers/cnn-s0"].digest == cells["classifiers/cnn-s0"].digest
 
 
+def test_a_setting_at_its_neutral_value_leaves_the_digest_as_before_it_existed(tmp_path) -> None:
+    """DQNConfig.epsilon_rewards came after cells had run: at 1 it must not make them stale."""
+    from hypcli.experiments.sweep import digest
+
+    def agent_cell(dqn: str) -> object:
+        text = f"""
+name: neutral
+runs: {tmp_path}
+stages:
+  - name: agent
+    type: run-agent
+    params: {{method: perfect, task_seed: 3, steps: 1000{dqn}}}
+"""
+        return plan(parse_spec(text, "neutral.yaml"))[0]
+
+    plain, one, ten = agent_cell(""), agent_cell(", dqn: {epsilon_rewards: 1}"), \
+        agent_cell(", dqn: {epsilon_rewards: 10}")
+    assert plain.config["dqn"]["epsilon_rewards"] == 1  # the record keeps every setting
+    before = {**plain.config, "dqn": {k: v for k, v in plain.config["dqn"].items()
+                                      if k != "epsilon_rewards"}}
+    assert plain.digest == one.digest == digest({"type": "run-agent", "config": before, "inputs": []})
+    assert ten.digest != plain.digest
+
+
 @pytest.mark.parametrize("edit, message", [
     (("type: collect-minigrid", "type: collect-moon"), "unknown stage type 'collect-moon'"),
     (("over: [seed]", "over: [room]"), "unknown axis 'room'"),
@@ -233,7 +258,7 @@ def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch
         folder = tmp_path / "runs" / "agent" / name
         return {"id": f"agent/{name}", "type": "run-agent", "folder": str(folder),
                 "runs": str(tmp_path / "runs"), "digest": name, "cwd": str(tmp_path),
-                "config": stage.build(params, folder)}
+                "config": jsonable(stage.build(params, folder))}
 
     execute_cell(job("whole"), None)
     save = hierarchical.save_checkpoint
