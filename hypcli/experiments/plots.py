@@ -23,20 +23,24 @@ from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
-from hypcli.runfolder import loading, read_json  # noqa: E402
+from hypcli.runfolder import is_complete, loading, read_json  # noqa: E402
 
 METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
 
 
 def find_agent_runs(root: Path) -> list[dict[str, Any]]:
-    """Every `hyp run-agent` output under `root`: its run.json plus records and folder."""
+    """Every finished `hyp run-agent` output under `root`: its run.json plus records and folder.
+
+    A run still training (or killed) has checkpointed records too; it is left out, since its
+    final reward is not final.
+    """
     if not Path(root).is_dir():
         raise HypError(f"{root}: no such folder")
     runs = []
     for meta in sorted(Path(root).rglob("run.json")):
         data = read_json(meta, "run record")
         if not isinstance(data, dict) or data.get("stage") != "run-agent" \
-                or not (meta.parent / "records.json").is_file():
+                or not (meta.parent / "records.json").is_file() or not is_complete(meta.parent):
             continue
         data["records"] = read_json(meta.parent / "records.json", "records file")
         data["folder"] = meta.parent

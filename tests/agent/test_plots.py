@@ -33,6 +33,10 @@ def test_figures_from_runs(tmp_path: Path) -> None:
     saved = json.loads((tmp_path / "fig" / "figure5.json").read_text())
     assert saved["methods"] == table
     runs = find_agent_runs(tmp_path / "runs")
+    unfinished = tmp_path / "runs" / "flat-ppo-s0" / "run.json"
+    record = json.loads(unfinished.read_text())
+    unfinished.write_text(json.dumps({**record, "status": "training"}))  # as a killed run leaves it
+    assert [r["method"] for r in find_agent_runs(tmp_path / "runs")] == ["perfect", "perfect"]
     with pytest.raises(HypError, match="unknown subgoal 'Fly'"):
         figure6(runs, tmp_path / "fig", subgoal="Fly", method="perfect")
     for bad in ({"subgoal": "Fly"}, {"method": "foo"}, {"method": "divdis"}):

@@ -40,7 +40,7 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
     (folder / "records.json").write_text(json.dumps({"skills": skills, "choices": choices,
                                                      "episodes": episodes}))
     (folder / "run.json").write_text(json.dumps({
-        "stage": "run-agent", "method": method, "task_seed": task, "seed": seed,
+        "stage": "run-agent", "status": "complete", "method": method, "task_seed": task, "seed": seed,
         "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}))
 
 
