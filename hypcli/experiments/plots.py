@@ -26,6 +26,9 @@ from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
 from hypcli.runfolder import is_complete, loading, read_json  # noqa: E402
 
 METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
+LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "flat-ppo": "-", "flat-dqn": "--"}
+"""Dashed and dotted lines over solid ones, so that methods whose curves coincide (an ensemble
+whose members all agree, cnn exact on every visited state) stay visible."""
 
 
 def find_agent_runs(root: Path) -> list[dict[str, Any]]:
@@ -86,7 +89,7 @@ def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Pa
                            for r in runs if r["method"] == method])
         mean = curves.mean(axis=0)
         se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
-        ax.plot(grid, mean, label=f"{method} (n={len(curves)})")
+        ax.plot(grid, mean, LINE_STYLES[method], label=f"{method} (n={len(curves)})")
         ax.fill_between(grid, mean - se, mean + se, alpha=0.2)
         finals = [r["summary"]["final_mean_reward"] for r in runs if r["method"] == method]
         table.append({"method": method, "runs": len(curves), "final_mean_reward": float(np.mean(finals)),

@@ -248,7 +248,7 @@ def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
                 seeds = sorted({s for s, _ in where[m]})
                 tasks = sorted({t for _, t in where[m]})
                 steps = sorted({int(r["summary"]["steps"]) for r in runs if r["method"] == m})
-                parts.append(f"{m} {fmt(finals[m])} ({len(seeds)} seeds, tasks "
+                parts.append(f"{m} {fmt(finals[m])} ({len(seeds)} seed{'s' * (len(seeds) > 1)}, tasks "
                              f"{','.join(map(str, tasks))}; {'/'.join(f'{s:,}' for s in steps)} "
                              f"env steps)")
         return "; ".join(parts)
