@@ -23,7 +23,7 @@ from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
-from hypcli.runfolder import is_complete, loading, read_json  # noqa: E402
+from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
 METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
 LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "flat-ppo": "-", "flat-dqn": "--"}
@@ -43,7 +43,7 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     for meta in sorted(Path(root).rglob("run.json")):
         data = read_json(meta, "run record")
         if not isinstance(data, dict) or data.get("stage") != "run-agent" \
-                or not (meta.parent / "records.json").is_file() or not is_complete(meta.parent):
+                or data.get("status") != COMPLETE or not (meta.parent / "records.json").is_file():
             continue
         data["records"] = read_json(meta.parent / "records.json", "records file")
         data["folder"] = meta.parent
