@@ -25,10 +25,11 @@ from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
-METHOD_ORDER = ("divdis", "standard", "cnn", "perfect", "flat-ppo", "flat-dqn")
 LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "flat-ppo": "-", "flat-dqn": "--"}
-"""Dashed and dotted lines over solid ones, so that methods whose curves coincide (an ensemble
-whose members all agree, cnn exact on every visited state) stay visible."""
+"""Each method's line, in plotting order. Dashed and dotted lines over solid ones, so that
+methods whose curves coincide (an ensemble whose members all agree, cnn exact on every visited
+state) stay visible."""
+METHOD_ORDER = tuple(LINE_STYLES)
 
 
 def find_agent_runs(root: Path) -> list[dict[str, Any]]:
