@@ -1,28 +1,20 @@
-"""What every output records about how it was made, and atomic file writes."""
+"""What every output records about how it was made, and the plain JSON form of a config."""
 
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import datetime as _dt
 import hashlib
-import io
 import json
-import os
 import platform
-import signal
 import subprocess
-import threading
 from collections.abc import Iterator
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hypcli import __version__
-from hypcli.runfolder import locked, remove_stale_temps, temp_name
 
 _PACKAGES = ("torch", "numpy", "gymnasium", "minigrid", "h5py", "pfrl", "ale-py")
 
@@ -62,65 +54,6 @@ def provenance() -> dict[str, object]:
     }
 
 
-@contextlib.contextmanager
-def deferred_sigint() -> Iterator[list[bool]]:
-    """Hold Ctrl-C as a flag while the block runs: a file being written (C libraries such as HDF5
-    may otherwise swallow it), or a training step that must not stop half-way."""
-    if threading.current_thread() is not threading.main_thread():
-        yield [False]
-        return
-    received = [False]
-    previous = signal.signal(signal.SIGINT, lambda *_: received.__setitem__(0, True))
-    try:
-        yield received
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-@contextlib.contextmanager
-def atomic_path(final: Path) -> Iterator[Path]:
-    """Yield a temporary path beside `final`; rename it onto `final` only on success.
-
-    An interrupted or failed write removes the temporary file, and a killed process leaves
-    it under a `.tmp-<pid>` name, never under the finished name; such leftovers of dead
-    processes are removed here, on the next write to the name. The name is locked while it is
-    written, so a second writer refuses (HypError) instead of silently replacing the first.
-    Ctrl-C during the write is honoured when the write ends: the file is discarded and
-    KeyboardInterrupt raised.
-    """
-    final = Path(final)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_name(final)
-    with locked(final):
-        remove_stale_temps(final)
-        try:
-            with deferred_sigint() as interrupted:
-                yield tmp
-            if interrupted[0]:
-                raise KeyboardInterrupt
-            os.replace(tmp, final)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
-
-
-def write_text(path: Path, text: str) -> None:
-    """Write a text file atomically."""
-    with atomic_path(Path(path)) as tmp:
-        tmp.write_text(text)
-
-
-def save_png(fig: Any, path: Path, dpi: int) -> Path:
-    """Write a matplotlib figure to the PNG `path` atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    plt.close(fig)
-    return path
-
-
 NEUTRAL = "neutral"
 """Field metadata of a setting added after runs were made: the value at which it behaves as the
 code did before it existed (`field(default=1, metadata={NEUTRAL: 1})`)."""
@@ -144,29 +77,6 @@ def jsonable(value: Any, drop_neutral: bool = False) -> Any:
     if isinstance(value, Path):
         return str(value)
     return value
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.integer, np.bool_, np.floating)):
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"cannot store {type(value).__name__} as JSON")
-
-
-def write_json(path: Path, record: Any) -> None:
-    """Write a JSON record atomically; numpy scalars and paths are stored as plain values."""
-    write_text(path, json.dumps(record, indent=2, sort_keys=True, default=_json_default) + "\n")
-
-
-def write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    """Write a CSV table atomically: a header of `columns`, then one line per row (other
-    fields of a row are left out)."""
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=columns, extrasaction="ignore")
-    writer.writeheader()
-    writer.writerows(rows)
-    write_text(path, text.getvalue())
 
 
 def sha256(path: Path) -> str:

@@ -3,9 +3,6 @@ guarded reads of JSON and model files.
 
 - `claim_output` checks an output path is usable before any work starts and locks its name
   for the whole command, so a second writer refuses at once instead of overwriting.
-- `locked` holds an exclusive `fcntl.flock` on `NAME.lock` beside the output; the lock file
-  is removed on release.
-- `remove_stale_temps` deletes the `NAME.tmp-PID` files and folders that a killed process left.
 - `replacing` builds a new run folder beside an old one and swaps it in only when complete.
 - `RunFolder` is every stage's output folder: its `run.json` names the format and schema
   version that wrote it, the config, provenance and status ("training" until "complete").
@@ -17,8 +14,6 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import errno
-import fcntl
-import glob
 import json
 import os
 import pickle
@@ -29,10 +24,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from hypcli.atomic import locked, remove_stale_temps, temp_name, write_json
 from hypcli.errors import HypError
-
-TEMP_MARK = ".tmp-"
-"""Temporary outputs are named NAME.tmp-PID: the writer's process id follows the mark."""
+from hypcli.provenance import provenance
 
 DAMAGED = (OSError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, IndexError,
            ValueError, TypeError, AttributeError, RuntimeError, UnicodeDecodeError)
@@ -67,92 +61,12 @@ def check_output(path: Path, *, folder: bool) -> None:
     os.unlink(probe)
 
 
-_held: dict[str, list[int]] = {}  # lock file -> [fd, depth]: this process's locks, reentrant
-
-
-@contextlib.contextmanager
-def locked(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on the name `path` (file or folder) while the block runs.
-
-    Another process holding it makes this raise HypError at once. Reentrant within a process,
-    so a command that claimed its output can write files under that name through atomic_path.
-    """
-    lock = Path(os.path.abspath(Path(path).with_name(Path(path).name + ".lock")))
-    key = str(lock)
-    if key in _held:
-        _held[key][1] += 1
-        try:
-            yield
-        finally:
-            _held[key][1] -= 1
-        return
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            os.close(fd)
-            raise HypError(f"{path} is being written by another process (pid {holder}); wait "
-                           f"for it to finish or choose another output") from None
-        try:  # the holder before us may have removed the file we opened: lock the new one
-            same = os.path.samestat(os.fstat(fd), os.stat(lock))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, str(os.getpid()).encode(), 0)
-    _held[key] = [fd, 1]
-    try:
-        yield
-    finally:
-        del _held[key]
-        with contextlib.suppress(FileNotFoundError):
-            lock.unlink()
-        os.close(fd)
-
-
 @contextlib.contextmanager
 def claim_output(path: Path, *, folder: bool) -> Iterator[Path]:
     """`check_output`, then `locked` for the rest of the command; yields `path`."""
     check_output(path, folder=folder)
     with locked(path):
         yield Path(path)
-
-
-# -- temporary names --------------------------------------------------------------------------
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
-
-
-def temp_name(final: Path) -> Path:
-    """Where this process builds `final` before renaming it into place."""
-    return final.with_name(f"{final.name}{TEMP_MARK}{os.getpid()}")
-
-
-def remove_stale_temps(final: Path) -> None:
-    """Delete temporary copies of `final` whose writing process is no longer alive."""
-    final = Path(final)
-    prefix = final.name + TEMP_MARK
-    for stale in final.parent.glob(glob.escape(prefix) + "*"):
-        pid = stale.name[len(prefix):]
-        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
-            continue
-        if stale.is_dir() and not stale.is_symlink():
-            shutil.rmtree(stale, ignore_errors=True)
-        else:
-            with contextlib.suppress(FileNotFoundError):
-                stale.unlink()
 
 
 _RENAME_EXCHANGE = 2
@@ -245,8 +159,6 @@ class RunFolder:
 
     def write(self, status: str = TRAINING, **fields: Any) -> None:
         """Update the record (atomically): `fields` are added, `status` set."""
-        from hypcli.provenance import write_json
-
         self.record.update(fields, status=status)
         write_json(self.path / RECORD, self.record)
 
@@ -271,13 +183,9 @@ class RunFolder:
         return rows
 
     def save_cell(self, key: str, row: dict[str, Any]) -> None:
-        from hypcli.provenance import write_json
-
         write_json(self.path / "cells" / f"{key}.json", row)
 
     def _start(self, config: dict[str, Any]) -> None:
-        from hypcli.provenance import provenance
-
         self.path.mkdir(parents=True, exist_ok=True)
         self.record = {"format": self.format, "schema_version": self.version, "config": config,
                        "provenance": provenance()}

@@ -150,7 +150,7 @@ def test_probe(argv: list[str], code: int, words: str, probe: dict[str, Path], t
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "refused before writing anything"
 
 
-HOLD = ("import sys, time; from hypcli.runfolder import locked\n"
+HOLD = ("import sys, time; from hypcli.atomic import locked\n"
         "with locked(sys.argv[1]):\n    print('held', flush=True); time.sleep(60)\n")
 
 

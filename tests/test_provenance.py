@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from hypcli import __version__
-from hypcli.provenance import atomic_path, provenance
+from hypcli.atomic import atomic_path
+from hypcli.provenance import provenance
 
 
 def test_provenance_names_versions_and_commit() -> None:

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
+from hypcli.atomic import atomic_path, write_text
 from hypcli.errors import HypError
-from hypcli.provenance import atomic_path, write_text
 from hypcli.runfolder import check_output, claim_output, load_torch_file, read_json, replacing
 
-HOLD = ("import sys, time; from hypcli.runfolder import locked\n"
+HOLD = ("import sys, time; from hypcli.atomic import locked\n"
         "with locked(sys.argv[1]):\n    print('held', flush=True); time.sleep(60)\n")
 
 

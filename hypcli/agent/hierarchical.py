@@ -31,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from hypcli.atomic import atomic_path, deferred_sigint
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
@@ -43,7 +44,7 @@ from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
 from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
 from hypcli.options.train import N_ACTIONS, load_terminations, make_options
 from hypcli.progress import progress_bar
-from hypcli.provenance import atomic_path, deferred_sigint, jsonable
+from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder, loading
 
 METHODS = ("perfect", "cnn", "standard", "divdis", "flat-dqn", "flat-ppo")

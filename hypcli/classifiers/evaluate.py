@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
+from hypcli.atomic import write_json
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
-from hypcli.provenance import provenance, sha256, write_json
+from hypcli.provenance import provenance, sha256
 
 METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
 DEFAULT_BEST_BY = "balanced_accuracy"

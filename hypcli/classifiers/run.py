@@ -24,10 +24,10 @@ import numpy as np
 import torch
 import yaml
 
+from hypcli.atomic import atomic_path, write_text
 from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.model import ARCHS, EnsembleCNN
 from hypcli.errors import HypError
-from hypcli.provenance import atomic_path, write_text
 from hypcli.runfolder import RunFolder, load_torch_file
 
 RUN_FORMAT = "hypcli.classifiers.run"

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypcli.atomic import atomic_path, save_png, write_json
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
-from hypcli.provenance import atomic_path, save_png, write_json
 
 
 def saliency_maps(run: ClassifierRun, obs_uint8: np.ndarray, subgoal: str

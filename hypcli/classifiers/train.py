@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypcli.atomic import write_json, write_text
 from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement, divdis_marginal_kl,
                                        divdis_mutual_information, weighted_cross_entropy)
@@ -46,7 +47,7 @@ from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_F
                                     read_run_record, save_torch, write_yaml)
 from hypcli.errors import HypError
 from hypcli.progress import OnProgress, progress_bar
-from hypcli.provenance import sha256, write_json, write_text
+from hypcli.provenance import sha256
 from hypcli.runfolder import RunFolder
 
 

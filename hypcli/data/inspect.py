@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 from rich.table import Table
 
+from hypcli.atomic import save_png
 from hypcli.data.schema import SubgoalDataset
-from hypcli.provenance import save_png
 
 
 def describe(ds: SubgoalDataset) -> list[Table]:

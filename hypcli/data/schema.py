@@ -23,8 +23,9 @@ from typing import Any
 import h5py
 import numpy as np
 
+from hypcli.atomic import atomic_path
 from hypcli.errors import DatasetError
-from hypcli.provenance import atomic_path, provenance
+from hypcli.provenance import provenance
 
 SCHEMA_VERSION = 1
 OBS_SIDE = 84

@@ -38,13 +38,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypcli.atomic import write_csv, write_json
 from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma, max_states
 from hypcli.data.schema import SubgoalDataset, open_dataset
 from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
 from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
-from hypcli.provenance import provenance, write_csv, write_json
+from hypcli.provenance import provenance
 from hypcli.runfolder import RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"

@@ -26,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from hypcli.atomic import write_csv, write_json
 from hypcli.errors import HypError
-from hypcli.provenance import find_records, provenance, write_csv, write_json
+from hypcli.provenance import find_records, provenance
 
 FORMAT = "hypcli.experiments.montezuma_diversity"
 CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypcli.atomic import write_csv, write_json
 from hypcli.envs.ladders import LADDERS, Ladder, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
@@ -58,7 +59,7 @@ from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import DQNConfig, Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
-from hypcli.provenance import provenance, write_csv, write_json
+from hypcli.provenance import provenance
 from hypcli.runfolder import RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"

@@ -18,11 +18,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hypcli.atomic import atomic_path, save_png  # noqa: E402
 from hypcli.envs.doormultikey import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
-from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
+from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
 LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "flat-ppo": "-", "flat-dqn": "--"}

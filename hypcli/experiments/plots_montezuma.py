@@ -19,8 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hypcli.atomic import save_png  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
-from hypcli.provenance import save_png  # noqa: E402
 
 STYLE = {"cnn": ("tab:gray", "^"), "standard": ("tab:orange", "s"), "divdis": ("tab:blue", "o"),
          "dbat": ("tab:green", "D")}

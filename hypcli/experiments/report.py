@@ -32,8 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from hypcli.atomic import write_json, write_text
 from hypcli.errors import HypError
-from hypcli.provenance import find_records, provenance, write_json, write_text
+from hypcli.provenance import find_records, provenance
 
 CHANCE_BAND = 0.05
 CLEAR_GAP = 0.05

@@ -59,11 +59,12 @@ from typing import Any
 
 import yaml
 
+from hypcli.atomic import write_json, write_text
 from hypcli.errors import HypError
 from hypcli.experiments.stages import RATES, STAGE_TYPES, Inputs
 from hypcli.progress import format_seconds
 from hypcli.runfolder import is_complete
-from hypcli.provenance import jsonable, provenance, write_json, write_text
+from hypcli.provenance import jsonable, provenance
 
 SPEC_KEYS = {"name", "description", "runs", "vars", "axes", "stages"}
 STAGE_KEYS = {"name", "type", "over", "axes", "key", "params", "after"}

@@ -19,13 +19,14 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from hypcli.atomic import atomic_path
 from hypcli.errors import HypError
 from hypcli.options.exploration import COUNT_OVER, EXPLORATION, FrontierExplorer, count_key
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.options.termination import Termination
 from hypcli.progress import OnProgress
-from hypcli.provenance import NEUTRAL, atomic_path
+from hypcli.provenance import NEUTRAL
 
 
 class OptionEnv(Protocol):

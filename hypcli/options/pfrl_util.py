@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypcli.atomic import atomic_path
 from hypcli.envs.render import LayoutRenderer
-from hypcli.provenance import atomic_path
 
 
 def import_pfrl() -> ModuleType:

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from hypcli.atomic import atomic_path, write_csv
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
@@ -29,7 +30,7 @@ from hypcli.options.option import DQNConfig, Option, OptionSet
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
 from hypcli.progress import OnProgress, bar_progress, progress_bar
-from hypcli.provenance import atomic_path, jsonable, write_csv
+from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
 
 N_ACTIONS = 7
