@@ -13,8 +13,7 @@ import numpy as np
 
 from hypcli.data.schema import write_dataset
 from hypcli.envs import DOORMULTIKEY_ID
-from hypcli.envs.doormultikey import (DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, STATE_SIZE, Layout,
-                                      make_layout)
+from hypcli.envs.layout import DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, STATE_SIZE, Layout, make_layout
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.progress import progress_bar

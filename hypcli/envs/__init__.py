@@ -4,6 +4,7 @@ DoorMultiKey is registered with gymnasium by `import hypcli` (see hypcli/__init_
 """
 
 from hypcli import DOORMULTIKEY_ID
-from hypcli.envs.doormultikey import DoorMultiKeyEnv, Layout, make_layout
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.layout import Layout, make_layout
 
 __all__ = ["DOORMULTIKEY_ID", "DoorMultiKeyEnv", "Layout", "make_layout"]

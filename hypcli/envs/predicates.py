@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hypcli.envs.doormultikey import DOOR_OPEN, KEY_COLORS, DoorMultiKeyEnv, Layout
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.layout import DOOR_OPEN, KEY_COLORS, Layout
 
 MINIGRID_SUBGOALS = ("CollectBlueKey", "CollectGreenKey", "CollectRedKey", "OpenRedDoor", "GoToGoal")
 

@@ -12,7 +12,8 @@ import numpy as np
 from minigrid.core.grid import Grid
 from minigrid.core.world_object import Door, Goal, Key, Wall, WorldObj
 
-from hypcli.envs.doormultikey import DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, Layout
+from hypcli.envs.layout import DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, Layout
+
 
 def _tile(obj: WorldObj | None, agent_dir: int | None, tile_size: int) -> np.ndarray:
     """One tile as CHW uint8 (minigrid may hand back float64 on a first, uncached call)."""

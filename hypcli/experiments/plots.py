@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hypcli.atomic import atomic_path, save_png  # noqa: E402
-from hypcli.envs.doormultikey import make_layout  # noqa: E402
+from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402

@@ -121,7 +121,7 @@ def _rebuild(cls: type, record: dict[str, Any]) -> Any:
 
 def _minigrid_states(seeds: list[int], size: int, random_placements: int) -> int:
     from hypcli.data.collect_minigrid import systematic_states
-    from hypcli.envs.doormultikey import make_layout
+    from hypcli.envs.layout import make_layout
 
     return sum(len(systematic_states(make_layout(s, size))) + random_placements for s in seeds)
 

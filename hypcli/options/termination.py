@@ -12,7 +12,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from hypcli.envs.doormultikey import Layout
+from hypcli.envs.layout import Layout
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
 from hypcli.options.frames import Frames

@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from minigrid.core.actions import Actions
 
 from hypcli.envs import DOORMULTIKEY_ID, DoorMultiKeyEnv, make_layout
-from hypcli.envs.doormultikey import DOOR_LOCKED, DOOR_OPEN, KEY_COLORS
+from hypcli.envs.layout import DOOR_LOCKED, DOOR_OPEN, KEY_COLORS
 
 
 def minigrid_frame(env: DoorMultiKeyEnv) -> np.ndarray:

@@ -7,7 +7,7 @@ import numpy as np
 from minigrid.core.actions import Actions
 
 from hypcli.envs import DOORMULTIKEY_ID
-from hypcli.envs.doormultikey import DOOR_CLOSED, DOOR_OPEN, KEY_COLORS
+from hypcli.envs.layout import DOOR_CLOSED, DOOR_OPEN, KEY_COLORS
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, env_predicates, predicate_table, subgoal_holds
 
 

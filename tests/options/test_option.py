@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hypcli.envs.doormultikey import STATE_SIZE, DoorMultiKeyEnv
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.layout import STATE_SIZE
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
 from hypcli.options import (DQNConfig, OptionSet, PredicateTermination, TrainOptionsConfig,
