@@ -55,8 +55,9 @@ from hypcli.envs.ladders import LADDERS, Ladder, mean_termination_distance, term
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
 from hypcli.experiments.montezuma_classifier import read_experiment
+from hypcli.options.dqn import DQNConfig
 from hypcli.options.ladder import dqn_updates, ladder_option
-from hypcli.options.option import DQNConfig, Execution, Option
+from hypcli.options.option import Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
 from hypcli.provenance import provenance

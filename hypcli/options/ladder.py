@@ -14,8 +14,9 @@ from typing import Any
 from hypcli.envs.ladders import Ladder
 from hypcli.envs.montezuma import NUM_ACTIONS, START_LIVES, STACK, MontezumaSim
 from hypcli.errors import HypError
+from hypcli.options.dqn import DQNConfig
 from hypcli.options.frames import StackFrames
-from hypcli.options.option import DQNConfig, Option, OptionSet
+from hypcli.options.option import Option, OptionSet
 from hypcli.options.termination import Termination, classifier_terminations
 
 SUBGOAL = "ClimbDownLadder"

@@ -22,7 +22,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -31,9 +31,11 @@ from torch import nn
 
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
+from hypcli.options.dqn import (DQNConfig, RewardHeldEpsilonGreedy, act_exploring, check_update_intervals,
+                                epsilon_greedy, make_dqn, rewarded_steps, set_rewarded_steps)
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, grid_of
-from hypcli.options.pfrl_util import import_pfrl, load_sampling, save_sampling
+from hypcli.options.pfrl_util import load_sampling, save_sampling
 from hypcli.options.priority_tree import prioritized_replay
 
 LEARNING = ("intra", "separate")
@@ -54,101 +56,10 @@ class OptionLearner(Protocol):
     def load(self, directory: Path) -> None: ...
 
 
-class RandomAction:
-    """A uniform random action from numpy's global generator (which pfrl seeds); picklable."""
-
-    def __init__(self, n_actions: int) -> None:
-        self.n_actions = n_actions
-
-    def __call__(self) -> int:
-        return int(np.random.randint(self.n_actions))
-
-
-class RewardHeldEpsilonGreedy:
-    """Epsilon-greedy whose linear decay starts only once its learner has been rewarded.
-
-    pfrl's `LinearDecayEpsilonGreedy` decays from the learner's first step. An option whose
-    subgoal lies beyond the door spends its exploration while the door is still locked, and is
-    nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
-    subgoal (GoToGoal on tasks 3 and 5 with seed 2; README, "Where the option agent stands").
-    Here epsilon stays at its start until `rewarded(t)` has been called `rewards_to_start`
-    times and then decays over the steps since. The draws are pfrl's: one `np.random.rand()`
-    per action.
-    """
-
-    def __init__(self, start_epsilon: float, end_epsilon: float, decay_steps: int,
-                 random_action_func: Callable[[], int], rewards_to_start: int = 1) -> None:
-        self.start_epsilon, self.end_epsilon, self.decay_steps = start_epsilon, end_epsilon, decay_steps
-        self.random_action_func = random_action_func
-        self.rewards_to_start = rewards_to_start
-        self.epsilon = start_epsilon
-        self.rewards = 0
-        self.rewarded_at: int | None = None
-
-    def rewarded(self, t: int) -> None:
-        """The learner was rewarded at its step `t`; the `rewards_to_start`-th call starts the
-        decay."""
-        self.rewards += 1
-        if self.rewarded_at is None and self.rewards >= self.rewards_to_start:
-            self.rewarded_at = int(t)
-
-    def compute_epsilon(self, t: int) -> float:
-        if self.rewarded_at is None:
-            return self.start_epsilon
-        t -= self.rewarded_at
-        if t > self.decay_steps:
-            return self.end_epsilon
-        return self.start_epsilon + (self.end_epsilon - self.start_epsilon) * (t / self.decay_steps)
-
-    def select_action(self, t: int, greedy_action_func: Callable[[], int], action_value: Any = None) -> int:
-        self.epsilon = self.compute_epsilon(t)
-        return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
-
-
-def rewarded_steps(explorers: list) -> list[tuple[int | None, int]]:
-    """Each explorer's step where its decay started (None: not yet, or pfrl's decay) and its
-    reward count, for snapshots."""
-    return [(getattr(e, "rewarded_at", None), getattr(e, "rewards", 0)) for e in explorers]
-
-
-def set_rewarded_steps(explorers: list, saved: list) -> None:
-    """Put back what `rewarded_steps` saved (or, from older snapshots, the step alone)."""
-    for explorer, entry in zip(explorers, saved):
-        if isinstance(explorer, RewardHeldEpsilonGreedy):
-            step, rewards = entry if isinstance(entry, (tuple, list)) else (entry, int(entry is not None))
-            explorer.rewarded_at, explorer.rewards = step, rewards
-
-
-def epsilon_greedy(config, n_actions: int):
-    """The DQN config's linear epsilon decay: pfrl's, or with `epsilon_from_reward` one that
-    starts at the `epsilon_rewards`-th reward."""
-    if config.epsilon_from_reward:
-        return RewardHeldEpsilonGreedy(config.epsilon_start, config.epsilon_end,
-                                       config.epsilon_decay_steps, RandomAction(n_actions),
-                                       config.epsilon_rewards)
-    pfrl = import_pfrl()
-    return pfrl.explorers.LinearDecayEpsilonGreedy(
-        config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
-        random_action_func=RandomAction(n_actions))
-
-
-def act_exploring(agent, obs, random_action: Callable[[], int] | None = None) -> int:
-    """A pfrl DQN's `act`, with `random_action` (when given) as its explorer's random branch."""
-    if random_action is None:
-        return int(agent.act(obs))
-    uniform, agent.explorer.random_action_func = agent.explorer.random_action_func, random_action
-    try:
-        return int(agent.act(obs))
-    finally:
-        agent.explorer.random_action_func = uniform  # a picklable one again
-
-
 class SeparateDQNs:
     """One lazy-greedy pfrl DQN per option; option i learns only from its own executions."""
 
-    def __init__(self, config, n_options: int, n_actions: int, frames: Frames) -> None:
-        from hypcli.options.option import make_dqn
-
+    def __init__(self, config: DQNConfig, n_options: int, n_actions: int, frames: Frames) -> None:
         self.agents = [make_dqn(config, n_actions, frames) for _ in range(n_options)]
 
     def act(self, index: int, state: np.ndarray, explore: bool,
@@ -204,10 +115,8 @@ class IntraOptionDQN:
     is synchronised every `target_update_interval` transitions.
     """
 
-    def __init__(self, config, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
-        if config.target_update_interval % config.update_interval:
-            raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
-                           f"the update interval {config.update_interval}")
+    def __init__(self, config: DQNConfig, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
+        check_update_intervals(config)
         self.config, self.renderer, self.n_options = config, renderer, n_options
         self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer))
         self.target = copy.deepcopy(self.model).requires_grad_(False)
@@ -305,7 +214,7 @@ class IntraOptionDQN:
         load_sampling(self.replay, directory / "replay_sampling.pkl")
 
 
-def make_learner(learning: str, config, n_options: int, n_actions: int, frames: Frames) -> OptionLearner:
+def make_learner(learning: str, config: DQNConfig, n_options: int, n_actions: int, frames: Frames) -> OptionLearner:
     """The learner named `learning`; intra-option learning needs DoorMultiKey's rendered states."""
     if learning == "intra":
         if not isinstance(frames, GridFrames):

@@ -8,7 +8,6 @@ frames (`hypcli.options.frames`).
 
 from __future__ import annotations
 
-import functools
 import json
 import pickle
 from collections.abc import Callable
@@ -17,16 +16,15 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-import torch
 
 from hypcli.atomic import atomic_path
 from hypcli.errors import HypError
-from hypcli.options.exploration import COUNT_OVER, EXPLORATION, FrontierExplorer, count_key
+from hypcli.options.dqn import DQNConfig
+from hypcli.options.exploration import FrontierExplorer, count_key
 from hypcli.options.frames import Frames, GridFrames
-from hypcli.options.pfrl_util import identity, import_pfrl
+from hypcli.options.learning import make_learner
 from hypcli.options.termination import Termination
 from hypcli.progress import OnProgress
-from hypcli.provenance import NEUTRAL
 
 
 class OptionEnv(Protocol):
@@ -37,147 +35,6 @@ class OptionEnv(Protocol):
     def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]: ...
 
     def get_state(self) -> Any: ...
-
-
-@dataclass
-class DQNConfig:
-    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations.
-
-    Exploration: the random branch of epsilon-greedy is the `FrontierExplorer` over poses,
-    not a uniform action (`exploration="uniform"` is the paper's). With ground-truth options
-    on task 5 (seed 0, 40k steps) uniform actions never opened the door; the frontier
-    explorer opened it 95 times and the agent reached a mean reward of 0.83 (README, "How
-    options explore").
-
-    Epsilon decays from an option's first reward, not from its first step
-    (`epsilon_from_reward`; the paper's is False). Ground-truth options, seed 2, 100k steps:
-    on tasks 3, 5 and 8 GoToGoal's epsilon had decayed before the door first opened, and the
-    agent ended at 0.100, 0.595 and 0.000; with the decay held until the first reward, tasks 3
-    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands"). Starting it at
-    the 10th reward instead (`epsilon_rewards`, spec doormultikey-epsilon-rewards) rescued the
-    one failing run of 21 on tasks 3-9 (task 3, seed 1: 0.061 -> 0.968) but lost two others
-    (task 3 seed 2, task 8 seed 1) and reached 0.8 later, so the default stays at the first.
-
-    The paper's target-update interval of 10 is not a multiple of the update interval 4,
-    which pfrl requires. The nearest legal value, 8, is not sound here: so short an
-    interval makes the greedy policy flip between nearly equal Q-values from one update to
-    the next. Measured chain success (CollectRedKey -> OpenRedDoor -> GoToGoal, ground-truth
-    options, 6x6 task 3, 2000 steps each, 4 seeds): 2 of 4 seeds failed at 8, 1 of 4 at 40,
-    none at 200 (0.88-1.00). So the default is 200. Montezuma keeps 8 (not re-measured there).
-    """
-
-    lr: float = 2.5e-4
-    """Adam learning rate."""
-    gamma: float = 0.9
-    """Discount factor."""
-    batch_size: int = 32
-    """Transitions per DQN update."""
-    update_interval: int = 4
-    """Env steps between DQN updates."""
-    target_update_interval: int = 200
-    """DQN target sync interval, a multiple of the update interval 4 (paper: 10; 8 and 40 measured
-    unstable)."""
-    replay_size: int = 100_000
-    """Transitions the replay buffer holds."""
-    replay_start_size: int = 1_000
-    """Transitions before DQN updates start."""
-    epsilon_start: float = 1.0
-    """Epsilon of epsilon-greedy at the first step."""
-    epsilon_end: float = 0.01
-    """Epsilon of epsilon-greedy after the decay."""
-    epsilon_decay_steps: int = 8_000
-    """Epsilon 1 -> 0.01 over this many steps."""
-    hidden: int = 128
-    """Units of the Q-network's hidden layer (DoorMultiKey 128; Montezuma takes its scale's)."""
-    count_bonus: float = 0.0
-    """Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4)."""
-    count_over: str = "pose"
-    """What the count bonus and the frontier explorer count: pose (cell, direction, carried key,
-    door) or frame (the whole state)."""
-    exploration: str = "frontier"
-    """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
-    action of a counted state) or uniform."""
-    epsilon_from_reward: bool = True
-    """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
-    learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
-    epsilon_rewards: int = field(default=1, metadata={NEUTRAL: 1})
-    """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
-    measured worse on tasks 3-9)."""
-
-    def __post_init__(self) -> None:
-        if self.count_over not in COUNT_OVER:
-            raise HypError(f"unknown count_over '{self.count_over}'; choose one of {', '.join(COUNT_OVER)}")
-        if self.exploration not in EXPLORATION:
-            raise HypError(f"unknown exploration '{self.exploration}'; choose one of {', '.join(EXPLORATION)}")
-        if self.epsilon_rewards < 1:
-            raise HypError(f"epsilon_rewards must be at least 1, not {self.epsilon_rewards}")
-
-    @classmethod
-    def preset(cls, domain: str) -> DQNConfig:
-        """The paper's presets: MiniGrid decays epsilon over 8e3 steps, Montezuma over 4e5 (and
-        keeps the target interval 8, uniform exploration and pfrl's decay from the first step,
-        which its results were measured with)."""
-        if domain == "montezuma":
-            return cls(epsilon_decay_steps=400_000, target_update_interval=8, exploration="uniform",
-                       count_over="frame", epsilon_from_reward=False)
-        return cls()
-
-
-@functools.cache
-def lazy_greedy_dqn_class() -> type:
-    """pfrl's DQN, acting in training without a forward pass when epsilon-greedy acts at random.
-
-    pfrl evaluates the Q-network before every epsilon-greedy draw and throws the values away
-    when the draw is random (Stable-Baselines3 does not). Here the greedy action is computed
-    only when the explorer asks for it. The explorer's random draws are the same and in the
-    same order, and the forward pass draws none, so runs are identical to stock pfrl's.
-    """
-    pfrl = import_pfrl()
-    from pfrl.utils.contexts import evaluating
-
-    class LazyGreedyDQN(pfrl.agents.DQN):
-        def batch_act(self, batch_obs):
-            if not self.training or self.recurrent or len(batch_obs) != 1:
-                return super().batch_act(batch_obs)
-
-            def greedy() -> int:
-                with torch.no_grad(), evaluating(self.model):
-                    values = self._evaluate_model_and_update_recurrent_states(batch_obs)
-                return int(values.greedy_actions[0])
-
-            action = self.explorer.select_action(self.t, greedy)
-            self.batch_last_obs, self.batch_last_action = list(batch_obs), [action]
-            return [action]
-
-    LazyGreedyDQN.__module__, LazyGreedyDQN.__qualname__ = __name__, "LazyGreedyDQN"
-    return LazyGreedyDQN
-
-
-def __getattr__(name: str) -> type:
-    """`LazyGreedyDQN` as a module attribute, built on first use, so that pickle finds it."""
-    if name == "LazyGreedyDQN":
-        return lazy_greedy_dqn_class()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
-    """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
-    states that `frames` turns into the network's input."""
-    from hypcli.options.learning import epsilon_greedy
-
-    if config.target_update_interval % config.update_interval:
-        raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
-                       f"the update interval {config.update_interval} (pfrl requires it)")
-    pfrl = import_pfrl()
-    model = frames.q_network(n_actions, config.hidden)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
-    replay = frames.replay(config.replay_size)
-    explorer = epsilon_greedy(config, n_actions)
-    return lazy_greedy_dqn_class()(
-        model, optimizer, replay, config.gamma, explorer,
-        replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
-        update_interval=config.update_interval, target_update_interval=config.target_update_interval,
-        batch_states=frames.batch_states(replay), phi=identity)
 
 
 @dataclass
@@ -214,8 +71,6 @@ class OptionSet:
 
     def __init__(self, terminations: list[Termination], dqn_config: DQNConfig, n_actions: int,
                  frames: Frames, timeout: int, learning: str = "intra") -> None:
-        from hypcli.options.learning import make_learner
-
         counts_poses = dqn_config.exploration == "frontier" or (dqn_config.count_bonus and dqn_config.count_over == "pose")
         if counts_poses and not isinstance(frames, GridFrames):
             raise HypError("frontier exploration and pose counts read DoorMultiKey's compact states; "

@@ -25,8 +25,9 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
+from hypcli.options.dqn import DQNConfig
 from hypcli.options.frames import GridFrames
-from hypcli.options.option import DQNConfig, Option, OptionSet
+from hypcli.options.option import Option, OptionSet
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
 from hypcli.progress import OnProgress, bar_progress, progress_bar

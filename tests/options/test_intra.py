@@ -155,7 +155,7 @@ def test_epsilon_from_reward_holds_until_the_first_reward() -> None:
     """With `epsilon_from_reward` an option's epsilon stays at its start until a step reaches its
     subgoal (from a state where it did not hold), then decays over its own steps from there;
     without it, pfrl's decay runs from the first step."""
-    from hypcli.options.learning import RewardHeldEpsilonGreedy
+    from hypcli.options.dqn import RewardHeldEpsilonGreedy
 
     env = DoorMultiKeyEnv(task_seed=3)
     env.reset(seed=3)
@@ -190,7 +190,7 @@ def test_epsilon_from_reward_holds_until_the_first_reward() -> None:
 def test_epsilon_rewards_starts_the_decay_at_that_reward() -> None:
     """With `epsilon_rewards=3` the third reward starts the decay, for the options' explorers as
     built from the config; a snapshot keeps the count, so a resumed explorer goes on counting."""
-    from hypcli.options.learning import epsilon_greedy, rewarded_steps, set_rewarded_steps
+    from hypcli.options.dqn import epsilon_greedy, rewarded_steps, set_rewarded_steps
 
     held = epsilon_greedy(DQNConfig(epsilon_decay_steps=10, epsilon_end=0.0, epsilon_rewards=3), 4)
     held.rewarded(2)

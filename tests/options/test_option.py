@@ -154,7 +154,7 @@ def test_lazy_greedy_dqn_matches_stock_pfrl() -> None:
     """Skipping the forward pass on random actions changes nothing: same actions, same weights."""
     import torch
 
-    from hypcli.options.option import make_dqn
+    from hypcli.options.dqn import make_dqn
 
     pfrl = import_pfrl()
     env = DoorMultiKeyEnv(task_seed=3, size=6)

@@ -1,0 +1,256 @@
+"""The DQN under every option and the flat baseline: its settings, pfrl's DQN and the explorers.
+
+`DQNConfig` holds the settings, `make_dqn` builds a pfrl DQN from them, and `epsilon_greedy`
+the explorer each option (or the flat DQN) acts with: pfrl's linear decay, or
+`RewardHeldEpsilonGreedy`, whose decay waits for the learner's first reward.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from hypcli.errors import HypError
+from hypcli.options.exploration import COUNT_OVER, EXPLORATION
+from hypcli.options.frames import Frames
+from hypcli.options.pfrl_util import identity, import_pfrl
+from hypcli.provenance import NEUTRAL
+
+
+@dataclass
+class DQNConfig:
+    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations.
+
+    Exploration: the random branch of epsilon-greedy is the `FrontierExplorer` over poses,
+    not a uniform action (`exploration="uniform"` is the paper's). With ground-truth options
+    on task 5 (seed 0, 40k steps) uniform actions never opened the door; the frontier
+    explorer opened it 95 times and the agent reached a mean reward of 0.83 (README, "How
+    options explore").
+
+    Epsilon decays from an option's first reward, not from its first step
+    (`epsilon_from_reward`; the paper's is False). Ground-truth options, seed 2, 100k steps:
+    on tasks 3, 5 and 8 GoToGoal's epsilon had decayed before the door first opened, and the
+    agent ended at 0.100, 0.595 and 0.000; with the decay held until the first reward, tasks 3
+    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands"). Starting it at
+    the 10th reward instead (`epsilon_rewards`, spec doormultikey-epsilon-rewards) rescued the
+    one failing run of 21 on tasks 3-9 (task 3, seed 1: 0.061 -> 0.968) but lost two others
+    (task 3 seed 2, task 8 seed 1) and reached 0.8 later, so the default stays at the first.
+
+    The paper's target-update interval of 10 is not a multiple of the update interval 4,
+    which pfrl requires. The nearest legal value, 8, is not sound here: so short an
+    interval makes the greedy policy flip between nearly equal Q-values from one update to
+    the next. Measured chain success (CollectRedKey -> OpenRedDoor -> GoToGoal, ground-truth
+    options, 6x6 task 3, 2000 steps each, 4 seeds): 2 of 4 seeds failed at 8, 1 of 4 at 40,
+    none at 200 (0.88-1.00). So the default is 200. Montezuma keeps 8 (not re-measured there).
+    """
+
+    lr: float = 2.5e-4
+    """Adam learning rate."""
+    gamma: float = 0.9
+    """Discount factor."""
+    batch_size: int = 32
+    """Transitions per DQN update."""
+    update_interval: int = 4
+    """Env steps between DQN updates."""
+    target_update_interval: int = 200
+    """DQN target sync interval, a multiple of the update interval 4 (paper: 10; 8 and 40 measured
+    unstable)."""
+    replay_size: int = 100_000
+    """Transitions the replay buffer holds."""
+    replay_start_size: int = 1_000
+    """Transitions before DQN updates start."""
+    epsilon_start: float = 1.0
+    """Epsilon of epsilon-greedy at the first step."""
+    epsilon_end: float = 0.01
+    """Epsilon of epsilon-greedy after the decay."""
+    epsilon_decay_steps: int = 8_000
+    """Epsilon 1 -> 0.01 over this many steps."""
+    hidden: int = 128
+    """Units of the Q-network's hidden layer (DoorMultiKey 128; Montezuma takes its scale's)."""
+    count_bonus: float = 0.0
+    """Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4)."""
+    count_over: str = "pose"
+    """What the count bonus and the frontier explorer count: pose (cell, direction, carried key,
+    door) or frame (the whole state)."""
+    exploration: str = "frontier"
+    """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
+    action of a counted state) or uniform."""
+    epsilon_from_reward: bool = True
+    """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
+    learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
+    epsilon_rewards: int = field(default=1, metadata={NEUTRAL: 1})
+    """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
+    measured worse on tasks 3-9)."""
+
+    def __post_init__(self) -> None:
+        if self.count_over not in COUNT_OVER:
+            raise HypError(f"unknown count_over '{self.count_over}'; choose one of {', '.join(COUNT_OVER)}")
+        if self.exploration not in EXPLORATION:
+            raise HypError(f"unknown exploration '{self.exploration}'; choose one of {', '.join(EXPLORATION)}")
+        if self.epsilon_rewards < 1:
+            raise HypError(f"epsilon_rewards must be at least 1, not {self.epsilon_rewards}")
+
+    @classmethod
+    def preset(cls, domain: str) -> DQNConfig:
+        """The paper's presets: MiniGrid decays epsilon over 8e3 steps, Montezuma over 4e5 (and
+        keeps the target interval 8, uniform exploration and pfrl's decay from the first step,
+        which its results were measured with)."""
+        if domain == "montezuma":
+            return cls(epsilon_decay_steps=400_000, target_update_interval=8, exploration="uniform",
+                       count_over="frame", epsilon_from_reward=False)
+        return cls()
+
+
+def check_update_intervals(config: DQNConfig) -> None:
+    """Refuse a target-update interval that is not a multiple of the update interval (pfrl
+    requires it, and the intra-option learner syncs on the same count)."""
+    if config.target_update_interval % config.update_interval:
+        raise HypError(f"target update interval {config.target_update_interval} must be a multiple of "
+                       f"the update interval {config.update_interval} (pfrl requires it)")
+
+
+@functools.cache
+def lazy_greedy_dqn_class() -> type:
+    """pfrl's DQN, acting in training without a forward pass when epsilon-greedy acts at random.
+
+    pfrl evaluates the Q-network before every epsilon-greedy draw and throws the values away
+    when the draw is random (Stable-Baselines3 does not). Here the greedy action is computed
+    only when the explorer asks for it. The explorer's random draws are the same and in the
+    same order, and the forward pass draws none, so runs are identical to stock pfrl's.
+    """
+    pfrl = import_pfrl()
+    from pfrl.utils.contexts import evaluating
+
+    class LazyGreedyDQN(pfrl.agents.DQN):
+        def batch_act(self, batch_obs):
+            if not self.training or self.recurrent or len(batch_obs) != 1:
+                return super().batch_act(batch_obs)
+
+            def greedy() -> int:
+                with torch.no_grad(), evaluating(self.model):
+                    values = self._evaluate_model_and_update_recurrent_states(batch_obs)
+                return int(values.greedy_actions[0])
+
+            action = self.explorer.select_action(self.t, greedy)
+            self.batch_last_obs, self.batch_last_action = list(batch_obs), [action]
+            return [action]
+
+    LazyGreedyDQN.__module__, LazyGreedyDQN.__qualname__ = __name__, "LazyGreedyDQN"
+    return LazyGreedyDQN
+
+
+def __getattr__(name: str) -> type:
+    """`LazyGreedyDQN` as a module attribute, built on first use, so that pickle finds it."""
+    if name == "LazyGreedyDQN":
+        return lazy_greedy_dqn_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
+    """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
+    states that `frames` turns into the network's input."""
+    check_update_intervals(config)
+    pfrl = import_pfrl()
+    model = frames.q_network(n_actions, config.hidden)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
+    replay = frames.replay(config.replay_size)
+    explorer = epsilon_greedy(config, n_actions)
+    return lazy_greedy_dqn_class()(
+        model, optimizer, replay, config.gamma, explorer,
+        replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
+        update_interval=config.update_interval, target_update_interval=config.target_update_interval,
+        batch_states=frames.batch_states(replay), phi=identity)
+
+
+class RandomAction:
+    """A uniform random action from numpy's global generator (which pfrl seeds); picklable."""
+
+    def __init__(self, n_actions: int) -> None:
+        self.n_actions = n_actions
+
+    def __call__(self) -> int:
+        return int(np.random.randint(self.n_actions))
+
+
+class RewardHeldEpsilonGreedy:
+    """Epsilon-greedy whose linear decay starts only once its learner has been rewarded.
+
+    pfrl's `LinearDecayEpsilonGreedy` decays from the learner's first step. An option whose
+    subgoal lies beyond the door spends its exploration while the door is still locked, and is
+    nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
+    subgoal (GoToGoal on tasks 3 and 5 with seed 2; README, "Where the option agent stands").
+    Here epsilon stays at its start until `rewarded(t)` has been called `rewards_to_start`
+    times and then decays over the steps since. The draws are pfrl's: one `np.random.rand()`
+    per action.
+    """
+
+    def __init__(self, start_epsilon: float, end_epsilon: float, decay_steps: int,
+                 random_action_func: Callable[[], int], rewards_to_start: int = 1) -> None:
+        self.start_epsilon, self.end_epsilon, self.decay_steps = start_epsilon, end_epsilon, decay_steps
+        self.random_action_func = random_action_func
+        self.rewards_to_start = rewards_to_start
+        self.epsilon = start_epsilon
+        self.rewards = 0
+        self.rewarded_at: int | None = None
+
+    def rewarded(self, t: int) -> None:
+        """The learner was rewarded at its step `t`; the `rewards_to_start`-th call starts the
+        decay."""
+        self.rewards += 1
+        if self.rewarded_at is None and self.rewards >= self.rewards_to_start:
+            self.rewarded_at = int(t)
+
+    def compute_epsilon(self, t: int) -> float:
+        if self.rewarded_at is None:
+            return self.start_epsilon
+        t -= self.rewarded_at
+        if t > self.decay_steps:
+            return self.end_epsilon
+        return self.start_epsilon + (self.end_epsilon - self.start_epsilon) * (t / self.decay_steps)
+
+    def select_action(self, t: int, greedy_action_func: Callable[[], int], action_value: Any = None) -> int:
+        self.epsilon = self.compute_epsilon(t)
+        return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
+
+
+def rewarded_steps(explorers: list) -> list[tuple[int | None, int]]:
+    """Each explorer's step where its decay started (None: not yet, or pfrl's decay) and its
+    reward count, for snapshots."""
+    return [(getattr(e, "rewarded_at", None), getattr(e, "rewards", 0)) for e in explorers]
+
+
+def set_rewarded_steps(explorers: list, saved: list) -> None:
+    """Put back what `rewarded_steps` saved (or, from older snapshots, the step alone)."""
+    for explorer, entry in zip(explorers, saved):
+        if isinstance(explorer, RewardHeldEpsilonGreedy):
+            step, rewards = entry if isinstance(entry, (tuple, list)) else (entry, int(entry is not None))
+            explorer.rewarded_at, explorer.rewards = step, rewards
+
+
+def epsilon_greedy(config: DQNConfig, n_actions: int):
+    """The DQN config's linear epsilon decay: pfrl's, or with `epsilon_from_reward` one that
+    starts at the `epsilon_rewards`-th reward."""
+    if config.epsilon_from_reward:
+        return RewardHeldEpsilonGreedy(config.epsilon_start, config.epsilon_end,
+                                       config.epsilon_decay_steps, RandomAction(n_actions),
+                                       config.epsilon_rewards)
+    pfrl = import_pfrl()
+    return pfrl.explorers.LinearDecayEpsilonGreedy(
+        config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps,
+        random_action_func=RandomAction(n_actions))
+
+
+def act_exploring(agent, obs, random_action: Callable[[], int] | None = None) -> int:
+    """A pfrl DQN's `act`, with `random_action` (when given) as its explorer's random branch."""
+    if random_action is None:
+        return int(agent.act(obs))
+    uniform, agent.explorer.random_action_func = agent.explorer.random_action_func, random_action
+    try:
+        return int(agent.act(obs))
+    finally:
+        agent.explorer.random_action_func = uniform  # a picklable one again
