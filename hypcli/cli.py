@@ -23,7 +23,8 @@ from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
 from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
 from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
-from hypcli.options import DQNConfig, TrainOptionsConfig
+from hypcli.options import DQNConfig
+from hypcli.options.train import TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, field_type, given, option
 
@@ -307,7 +308,7 @@ def train_options_cmd(
     import torch
     from rich.table import Table
 
-    from hypcli.options import run_train_options
+    from hypcli.options.train import run_train_options
 
     torch.set_num_threads(threads)
     names = tuple(s.strip() for s in subgoals.split(",")) if subgoals else None

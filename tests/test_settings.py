@@ -21,7 +21,8 @@ from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
 from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
 from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
-from hypcli.options import DQNConfig, TrainOptionsConfig
+from hypcli.options import DQNConfig
+from hypcli.options.train import TrainOptionsConfig
 from hypcli.settings import build, default, field_docs, help_text, option
 
 from cli_in_process import hyp

@@ -36,6 +36,7 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
+from hypcli.options.doormultikey import N_ACTIONS, load_terminations, make_options
 from hypcli.options.dqn import DQNConfig, RewardHeldEpsilonGreedy, act_exploring, make_dqn
 from hypcli.options.exploration import FrontierExplorer, count_key
 from hypcli.options.frames import GridFrames
@@ -43,7 +44,6 @@ from hypcli.options.learning import LEARNING
 from hypcli.options.networks import MaskedPolicyValue, grid_of
 from hypcli.options.option import Execution, Option
 from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
-from hypcli.options.train import N_ACTIONS, load_terminations, make_options
 from hypcli.progress import progress_bar
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder, loading

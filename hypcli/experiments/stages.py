@@ -210,13 +210,13 @@ def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float
 
 
 def _build_train_options(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.options import TrainOptionsConfig
+    from hypcli.options.train import TrainOptionsConfig
 
     return make_config(TrainOptionsConfig, params, "train-options", out=folder, force=True)
 
 
 def _run_train_options(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.options import TrainOptionsConfig, run_train_options
+    from hypcli.options.train import TrainOptionsConfig, run_train_options
 
     return Path(run_train_options(_rebuild(TrainOptionsConfig, config), show_progress=False))
 

@@ -5,9 +5,7 @@ from hypcli.options.frames import Frames, GridFrames, StackFrames
 from hypcli.options.option import Execution, Option, OptionSet
 from hypcli.options.termination import (ClassifierTermination, PredicateTermination, Termination,
                                         classifier_terminations, perfect_terminations)
-from hypcli.options.train import TrainOptionsConfig, run_train_options
 
 __all__ = ["ClassifierTermination", "DQNConfig", "Execution", "Frames", "GridFrames", "Option", "OptionSet",
            "PredicateTermination", "StackFrames",
-           "Termination", "TrainOptionsConfig", "classifier_terminations", "perfect_terminations",
-           "run_train_options"]
+           "Termination", "classifier_terminations", "perfect_terminations"]

@@ -22,44 +22,15 @@ import numpy as np
 
 from hypcli.atomic import atomic_path, write_csv
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
-from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
-from hypcli.envs.render import LayoutRenderer
+from hypcli.envs.predicates import predicate_table
 from hypcli.errors import HypError
+from hypcli.options.doormultikey import load_terminations, make_options
 from hypcli.options.dqn import DQNConfig
-from hypcli.options.frames import GridFrames
 from hypcli.options.option import Option, OptionSet
 from hypcli.options.pfrl_util import import_pfrl
-from hypcli.options.termination import Termination, classifier_terminations, perfect_terminations
 from hypcli.progress import OnProgress, bar_progress, progress_bar
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
-
-N_ACTIONS = 7
-"""MiniGrid's full action set: left, right, forward, pickup, drop, toggle, done."""
-
-
-def load_terminations(classifiers: Path | None, renderer: LayoutRenderer,
-                      subgoals: tuple[str, ...] | None = None) -> tuple[list[Termination], str]:
-    """Terminations from a classifier run (k per subgoal), or ground truth when `classifiers` is None.
-
-    Returns them with the source's method name ('perfect' for ground truth).
-    """
-    if subgoals is not None:
-        missing = [s for s in subgoals if s not in MINIGRID_SUBGOALS]
-        if missing:
-            raise HypError(f"unknown subgoal '{missing[0]}'; known: {', '.join(MINIGRID_SUBGOALS)}")
-    if classifiers is None:
-        return perfect_terminations(renderer.layout, subgoals or MINIGRID_SUBGOALS), "perfect"
-    from hypcli.classifiers import load_classifier_run
-
-    run = load_classifier_run(Path(classifiers))
-    return classifier_terminations(run, GridFrames(renderer), subgoals), str(run.method)
-
-
-def make_options(terminations: list[Termination], dqn: DQNConfig, renderer: LayoutRenderer,
-                 timeout: int, learning: str = "intra") -> OptionSet:
-    """DoorMultiKey options over its full action set, on frames rendered from compact states."""
-    return OptionSet(terminations, dqn, N_ACTIONS, GridFrames(renderer), timeout, learning)
 
 
 @dataclass

@@ -18,7 +18,8 @@ from hypcli.agent.hierarchical import TERMINATION_FIELDS
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
-from hypcli.options import DQNConfig, TrainOptionsConfig, run_train_options
+from hypcli.options import DQNConfig
+from hypcli.options.train import TrainOptionsConfig, run_train_options
 from hypcli.options.pfrl_util import import_pfrl
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hypcli.options import DQNConfig, TrainOptionsConfig, run_train_options
+from hypcli.options import DQNConfig
+from hypcli.options.train import TrainOptionsConfig, run_train_options
 
 
 def test_train_options_on_a_classifier_run(tmp_path: Path, minigrid_labeled: Path) -> None:

@@ -15,9 +15,9 @@ from hypcli.envs.ladders import LADDERS
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig, PredicateTermination
+from hypcli.options.doormultikey import make_options
 from hypcli.options.ladder import ladder_option
 from hypcli.options.pfrl_util import import_pfrl
-from hypcli.options.train import make_options
 
 DQN = DQNConfig(replay_size=400, replay_start_size=32, epsilon_decay_steps=120, hidden=32,
                 exploration="uniform", count_over="frame")  # what both domains can do

@@ -13,11 +13,11 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.layout import STATE_SIZE
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
-from hypcli.options import (DQNConfig, OptionSet, PredicateTermination, TrainOptionsConfig,
-                            classifier_terminations, run_train_options)
+from hypcli.options import DQNConfig, OptionSet, PredicateTermination, classifier_terminations
+from hypcli.options.doormultikey import make_options
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.frames import GridFrames
-from hypcli.options.train import evaluate_option, make_options, train_options
+from hypcli.options.train import TrainOptionsConfig, evaluate_option, run_train_options, train_options
 
 FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200)
 
