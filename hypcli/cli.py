@@ -577,6 +577,16 @@ def report_cmd(
     out.print(f"wrote {path}")
 
 
+@app.command("render-page")
+def render_page_cmd(
+    page: Annotated[Path, typer.Argument(help="A results page folder (holds report.json).")],
+) -> None:
+    """Rewrite a results page's report.md from its report.json alone (no runs read)."""
+    from hypcli.experiments.pages import render_folder
+
+    out.print(f"wrote {render_folder(page)}")
+
+
 def main() -> None:
     """Entry point: problems become one line on stderr and a non-zero exit, never a traceback."""
     try:

@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from hypcli.errors import HypError
-from hypcli.provenance import find_records, provenance, write_json, write_text
+from hypcli.experiments.pages import page_data, write_page
+from hypcli.provenance import find_records, write_json
 
 CHANCE_BAND = 0.05
 CLEAR_GAP = 0.05
@@ -348,42 +349,9 @@ def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict
     return shown
 
 
-def _header(root: Path, sweeps: list[dict[str, Any]], out: Path) -> list[str]:
-    lines = [f"- runs: `{root}`"]
-    if not sweeps:
-        prov = provenance()
-        lines.append(f"- no sweep records under the runs folder; report written on "
-                     f"{prov['host']} at git commit `{prov['git_commit']}`")
-        return lines
-    (out / "specs").mkdir(parents=True, exist_ok=True)
-    for record in sweeps:
-        m, ray_info = record["machine"], record.get("ray", {})
-        work = [c for c in record["cells"] if c.get("type") != "report"]  # a report cell may be this one
-        done = sum(c["status"] in ("done", "skipped") for c in work)
-        failed = [c for c in record["cells"] if c["status"] in ("failed", "blocked")]
-        spec_copy = Path(record["_path"]).with_suffix(".yaml")
-        if spec_copy.is_file():
-            shutil.copyfile(spec_copy, out / "specs" / spec_copy.name)
-        state = ("finished" if record.get("finished") or (done == len(work) and not failed)
-                 else "unfinished (killed or running)")
-        lines.append(
-            f"- spec [`{record['spec']}`](specs/{spec_copy.name}) ({record['source']}), vars "
-            f"`{json.dumps(record.get('vars', {}))}`: {state}; {done} of {len(work)} "
-            f"cells done (reports aside), {len(failed)} failed; budget: estimated {record['estimated_cpu_hours']} "
-            f"CPU-h, measured {record['cpu_seconds'] / 3600:.2f} CPU-h this invocation, wall "
-            f"{record['wall_seconds'] / 60:.1f} min")
-        lines.append(
-            f"  - machine: {m['host']}, {m['platform']}, {m['cpus']} CPUs; Ray {ray_info.get('version')}"
-            f" ({ray_info.get('nodes')} node(s), {ray_info.get('cluster_cpus')} CPUs, start-up "
-            f"{ray_info.get('start_seconds')} s); git commit `{record['provenance']['git_commit']}`; "
-            f"started {record['started']}")
-        for cell in failed:
-            lines.append(f"  - {cell['status']}: `{cell['id']}`: {cell['error']}")
-    return lines
-
-
 def write_report(root: Path, out: Path) -> Path:
-    """Read every record under `root`, check each claim, write `out`/report.md and its figures."""
+    """Read every record under `root`, check each claim, and write the results page: its
+    figures, `out`/report.json, and `out`/report.md rendered from that JSON (pages.py)."""
     root, out = Path(root), Path(out)
     if not root.is_dir():
         raise HypError(f"{root}: no such runs folder")
@@ -399,21 +367,7 @@ def write_report(root: Path, out: Path) -> Path:
         if (study[1].parent / "diversity.png").is_file():
             shutil.copyfile(study[1].parent / "diversity.png", out / "diversity.png")
             figures.append(("Diversity study: best member against the diversity weight", "diversity.png"))
-    lines = ["# hypcli report: the paper's claims, checked", "",
-             *_header(root, sweep_records(root), out), "",
-             "| claim | the paper | our measurement (mean ± standard error) | verdict |",
-             "|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.claim} | {r.paper} | {r.measurement} | **{r.verdict}** |")
-    lines += ["", "Criteria (`hypcli/experiments/report.py`):", ""]
-    lines += [f"- {r.claim}: {r.criterion}" for r in rows]
-    lines += ["", "Figure 5's measure is the final mean reward (last 10% of episodes) of each run; "
-              "Figure 6's is the fraction of a hypothesis's terminations (executions it ended "
-              "by firing; option timeouts left out) that came where its subgoal truly holds. Montezuma numbers pool the cells of every results.json with "
-              "the same settings (seeds as separate folders).", ""]
-    for caption, name in figures:
-        lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
-    path = out / "report.md"
-    write_text(path, "\n".join(lines))
-    write_json(out / "report.json", {"rows": [r.__dict__ for r in rows], "provenance": provenance()})
-    return path
+    diversity = json.loads(study[1].read_text())["rows"] if study is not None else None
+    sweeps = sweep_records(root)
+    return write_page(out, page_data(root, rows, figures, runs, sweeps, classifier, policy, diversity),
+                      sweeps)
