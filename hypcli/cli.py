@@ -567,10 +567,10 @@ def sweep_cmd(
 @app.command("report")
 def report_cmd(
     runs: Annotated[Path, typer.Argument(help="A runs folder (searched recursively).")],
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for report.md and its figures.")] =
-        Path("report"),
+    out_dir: Annotated[Path, typer.Option(
+        "--out", help="Folder for the page: report.md, report.json, figures.")] = Path("report"),
 ) -> None:
-    """Write report.md: each claim of the paper, our measurement, and whether it holds."""
+    """Write the results page: each claim of the paper checked, every run's table, the figures."""
     from hypcli.experiments.report import write_report
 
     path = write_report(runs, out_dir)

@@ -105,7 +105,8 @@ def _code_lines(text: str) -> list[str]:
 def test_readme_is_a_short_front_door() -> None:
     lines = README.read_text().splitlines()
     assert len(lines) <= 200, f"README.md has {len(lines)} lines (at most 200)"
-    assert lines[2:4] == ["make demo   # set up .venv and run the DoorMultiKey demo pipeline",
+    assert lines[:3] == ["# hypcli — `hyp`", "", "```bash"]
+    assert lines[3:5] == ["make demo   # set up .venv and run the DoorMultiKey demo pipeline",
                           "make test   # set up .venv and run the test suite"]
     table = next(i for i, line in enumerate(lines) if line.startswith("| stage | command |"))
     assert table < 80, f"the pipeline table starts at line {table + 1}"
@@ -138,6 +139,18 @@ def test_every_spec_and_doc_the_readme_names_exists() -> None:
     for link in re.findall(r"\]\(([^)#]+)\)", text):
         if not link.startswith("http"):
             assert (REPO / link).exists(), f"README links to {link}, which does not exist"
+
+
+def test_each_number_in_a_readme_row_that_links_a_page_is_on_that_page() -> None:
+    rows = [line for line in README.read_text().splitlines()
+            if line.startswith("|") and "docs/results/" in line]
+    assert rows, "the README's results table links no page"
+    for row in rows:
+        page = REPO / re.search(r"\((docs/results/[^)]+)\)", row).group(1)
+        text = page.read_text()
+        shown = re.sub(r"\([^)]*\)|`[^`]*`", "", row)  # links and spec names are not results
+        for number in re.findall(r"\d[\d,.]*", shown):
+            assert number.rstrip(".,") in text, f"README: {number} is not on {page.name}: {row}"
 
 
 # -- commit hashes --------------------------------------------------------------------------------
