@@ -320,33 +320,31 @@ def _classifiers(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _by_rooms(summary: list[dict[str, Any]], cell: Any) -> list[str]:
+    """A method x room-count table of a Montezuma summary; `cell(entry)` writes one entry."""
+    counts = sorted({c["n_rooms"] for c in summary})
+    methods = sorted({c["method"] for c in summary}, key=_method_order)
+    at = {(c["method"], c["n_rooms"]): c for c in summary}
+    return _table(["method", *map(str, counts)],
+                  [[m, *(cell(at[m, n]) if (m, n) in at else "-" for n in counts)] for m in methods])
+
+
 def _montezuma(data: dict[str, Any]) -> list[str]:
     lines: list[str] = []
-    cls = data["montezuma_classifier"]
-    if cls:
-        counts = sorted({c["n_rooms"] for c in cls})
-        methods = sorted({c["method"] for c in cls}, key=_method_order)
-        at = {(c["method"], c["n_rooms"]): c for c in cls}
+    if data["montezuma_classifier"]:
         lines += ["## Montezuma: best-member balanced accuracy against room steps", "",
                   "Mean ± std over seeds (seeds in brackets).", ""]
-        lines += _table(["method", *map(str, counts)],
-                        [[m, *(f"{_num(at[m, n]['best_balanced_accuracy_mean'])} ± "
-                               f"{_num(at[m, n]['best_balanced_accuracy_std'])} ({at[m, n]['seeds']})"
-                               if (m, n) in at else "-" for n in counts)] for m in methods])
-    pol = data["montezuma_policy"]
-    if pol:
-        counts = sorted({c["n_rooms"] for c in pol})
-        methods = sorted({c["method"] for c in pol}, key=_method_order)
-        at = {(c["method"], c["n_rooms"]): c for c in pol}
+        lines += _by_rooms(data["montezuma_classifier"], lambda c: (
+            f"{_num(c['best_balanced_accuracy_mean'])} ± {_num(c['best_balanced_accuracy_std'])} "
+            f"({c['seeds']})"))
+    if data["montezuma_policy"]:
         lines += ["## Montezuma: termination distance against room steps", "",
                   "Mean distance (px) of the options' own terminations to the nearest ladder base, "
                   "mean ± std over the seeds with a termination; then terminations of executions.", ""]
-        lines += _table(["method", *map(str, counts)],
-                        [[m, *(f"{_num(at[m, n]['mean_distance_mean'], 1)} ± "
-                               f"{_num(at[m, n]['mean_distance_std'], 1)} "
-                               f"({at[m, n]['seeds_with_terminations']} of {at[m, n]['seeds']} seeds); "
-                               f"{at[m, n]['terminations']} of {at[m, n]['executions']}"
-                               if (m, n) in at else "-" for n in counts)] for m in methods])
+        lines += _by_rooms(data["montezuma_policy"], lambda c: (
+            f"{_num(c['mean_distance_mean'], 1)} ± {_num(c['mean_distance_std'], 1)} "
+            f"({c['seeds_with_terminations']} of {c['seeds']} seeds); "
+            f"{c['terminations']} of {c['executions']}"))
     div = data["diversity"]
     if div:
         lines += ["## Montezuma: the diversity study", "",
