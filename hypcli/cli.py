@@ -568,14 +568,24 @@ def sweep_cmd(
 @app.command("report")
 def report_cmd(
     runs: Annotated[Path, typer.Argument(help="A runs folder (searched recursively).")],
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for report.md and its figures.")] =
-        Path("report"),
+    out_dir: Annotated[Path, typer.Option(
+        "--out", help="Folder for the page: report.md, report.json, figures.")] = Path("report"),
 ) -> None:
-    """Write report.md: each claim of the paper, our measurement, and whether it holds."""
+    """Write the results page: each claim of the paper checked, every run's table, the figures."""
     from hypcli.experiments.report import write_report
 
     path = write_report(runs, out_dir)
     out.print(f"wrote {path}")
+
+
+@app.command("render-page")
+def render_page_cmd(
+    page: Annotated[Path, typer.Argument(help="A results page folder (holds report.json).")],
+) -> None:
+    """Rewrite a results page's report.md from its report.json alone (no runs read)."""
+    from hypcli.experiments.pages import render_folder
+
+    out.print(f"wrote {render_folder(page)}")
 
 
 def main() -> None:
