@@ -7,6 +7,7 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import json
+import os
 import platform
 import subprocess
 from collections.abc import Iterator
@@ -44,10 +45,30 @@ def versions() -> dict[str, str]:
     return found
 
 
+def cpu_model() -> str:
+    """The CPU's model name, as the kernel reports it."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def cpu() -> dict[str, object]:
+    """The CPU and how torch computes on it. Float results differ between CPU models, since
+    oneDNN and the BLAS pick their kernels by instruction set: the model, the instruction set of
+    torch's kernels, oneDNN's limit on it where one is set, and torch's threads."""
+    import torch
+
+    return {"model": cpu_model(), "torch_capability": torch.backends.cpu.get_cpu_capability(),
+            "onednn_max_isa": os.environ.get("ONEDNN_MAX_CPU_ISA"), "torch_threads": torch.get_num_threads()}
+
+
 def provenance() -> dict[str, object]:
-    """A record to store beside any output: versions, git commit, host and time."""
+    """A record to store beside any output: versions, CPU, git commit, host and time."""
     return {
         "versions": versions(),
+        "cpu": cpu(),
         "git_commit": git_commit(),
         "host": platform.node(),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
