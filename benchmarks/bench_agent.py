@@ -99,7 +99,7 @@ def part_agent15(learning: str = "intra") -> dict[str, float]:
     from hypcli.envs.predicates import MINIGRID_SUBGOALS
     from hypcli.options import DQNConfig, PredicateTermination
     from hypcli.options.pfrl_util import import_pfrl
-    from hypcli.options.train import make_options
+    from hypcli.options.doormultikey import make_options
 
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=TASK)

@@ -108,7 +108,7 @@ def child(mode: str, lean: bool) -> dict:
     from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
     from hypcli.options.frame_replay import FrameReplayBuffer
     from hypcli.options.frames import StackFrames
-    from hypcli.options.option import make_dqn
+    from hypcli.options.dqn import make_dqn
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
