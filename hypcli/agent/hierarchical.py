@@ -37,8 +37,7 @@ from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.doormultikey import N_ACTIONS, load_terminations, make_options
-from hypcli.options.dqn import DQNConfig, RewardHeldEpsilonGreedy, act_exploring, make_dqn
-from hypcli.options.exploration import FrontierExplorer, count_key
+from hypcli.options.dqn import DQNConfig, act_exploring, frontier_exploration, make_dqn, reward_explorer
 from hypcli.options.frames import GridFrames
 from hypcli.options.learning import LEARNING
 from hypcli.options.networks import MaskedPolicyValue, grid_of
@@ -237,11 +236,10 @@ class HierarchicalAgent:
             self.skills = list(self.options.options)
         self.pretrain_steps = self.step
         obs_shape = env.observation_space.shape
-        self.explorer = None  # the flat DQN's frontier explorer; options have their own
+        self.exploration = None  # the flat DQN's directed random branch; options have their own
         if config.method == "flat-dqn":
             self.controller = make_dqn(config.dqn, N_ACTIONS, GridFrames(renderer))
-            if config.dqn.exploration == "frontier":
-                self.explorer = FrontierExplorer(N_ACTIONS, config.dqn.gamma)
+            self.exploration = frontier_exploration(config.dqn, N_ACTIONS)
         else:
             self.controller = make_ppo(config.ppo, len(self.skills), renderer, obs_shape)
         self.records = Records([s.name for s in self.skills])
@@ -263,15 +261,14 @@ class HierarchicalAgent:
     def decide(self, total_steps: int) -> bool:
         """One controller decision and the skill it runs; True when it ended the episode."""
         env, rec = self.env, self.records
-        if self.explorer is None:
+        if self.exploration is None:
             idx = int(self.controller.act(self.obs))
         else:
-            key = count_key(self.state, self.config.dqn.count_over)
-            idx = act_exploring(self.controller, self.obs, lambda: self.explorer.act(key))
+            idx = act_exploring(self.controller, self.obs, self.exploration.random_action(self.state))
         skill = self.skills[idx]
         ex = skill.execute(env, self.state, learn=True, max_steps=total_steps - self.step)
-        if self.explorer is not None:
-            self.explorer.observe(key, idx, count_key(ex.state, self.config.dqn.count_over))
+        if self.exploration is not None:
+            self.exploration.observe(self.state, idx, ex.state)
         self.step += ex.steps
         self.episode[0] += ex.task_reward
         self.episode[1] += ex.steps
@@ -284,9 +281,8 @@ class HierarchicalAgent:
         self.obs = self.observation(ex.state)  # what the controller sees at the next decision too
         self.controller.observe(self.obs, ex.task_reward, ex.task_terminated,
                                 ex.task_truncated or self.step >= total_steps)
-        if ex.task_reward > 0 and isinstance(getattr(self.controller, "explorer", None),
-                                             RewardHeldEpsilonGreedy):
-            self.controller.explorer.rewarded(self.controller.t)
+        if ex.task_reward > 0 and self.config.method == "flat-dqn":
+            reward_explorer(self.controller.explorer, self.controller.t)
         self.state = ex.state
         if not (ex.task_terminated or ex.task_truncated):
             return False

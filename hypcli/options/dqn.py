@@ -2,13 +2,15 @@
 
 `DQNConfig` holds the settings, `make_dqn` builds a pfrl DQN from them, and `epsilon_greedy`
 the explorer each option (or the flat DQN) acts with: pfrl's linear decay, or
-`RewardHeldEpsilonGreedy`, whose decay waits for the learner's first reward.
+`RewardHeldEpsilonGreedy`, whose decay waits for the learner's first reward (`reward_explorer`
+tells it). `frontier_exploration` is the directed random branch that `exploration` asks for.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +18,7 @@ import numpy as np
 import torch
 
 from hypcli.errors import HypError
-from hypcli.options.exploration import COUNT_OVER, EXPLORATION
+from hypcli.options.exploration import COUNT_OVER, EXPLORATION, FrontierExploration, FrontierExplorer
 from hypcli.options.frames import Frames
 from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.provenance import NEUTRAL
@@ -245,12 +247,35 @@ def epsilon_greedy(config: DQNConfig, n_actions: int):
         random_action_func=RandomAction(n_actions))
 
 
+def reward_explorer(explorer: Any, t: int) -> None:
+    """Tell a learner's explorer that the learner was rewarded at its step `t`: what starts a
+    `RewardHeldEpsilonGreedy`'s decay (pfrl's explorers decay from the first step regardless)."""
+    if isinstance(explorer, RewardHeldEpsilonGreedy):
+        explorer.rewarded(t)
+
+
+@contextlib.contextmanager
+def random_branch(explorer: Any, random_action: Callable[[], int] | None) -> Iterator[None]:
+    """While the block runs, `random_action` (when given) is the explorer's random branch; the
+    picklable uniform one is put back after."""
+    if random_action is None:
+        yield
+        return
+    uniform, explorer.random_action_func = explorer.random_action_func, random_action
+    try:
+        yield
+    finally:
+        explorer.random_action_func = uniform
+
+
 def act_exploring(agent, obs, random_action: Callable[[], int] | None = None) -> int:
     """A pfrl DQN's `act`, with `random_action` (when given) as its explorer's random branch."""
-    if random_action is None:
+    with random_branch(agent.explorer, random_action):
         return int(agent.act(obs))
-    uniform, agent.explorer.random_action_func = agent.explorer.random_action_func, random_action
-    try:
-        return int(agent.act(obs))
-    finally:
-        agent.explorer.random_action_func = uniform  # a picklable one again
+
+
+def frontier_exploration(config: DQNConfig, n_actions: int) -> FrontierExploration | None:
+    """The directed random branch that `config.exploration` asks for; None for uniform actions."""
+    if config.exploration != "frontier":
+        return None
+    return FrontierExploration(FrontierExplorer(n_actions, config.gamma), config.count_over)

@@ -20,6 +20,8 @@ options, hypotheses or ground truth alike, and the flat DQN baseline.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 EXPLORATION = ("uniform", "frontier")
@@ -80,3 +82,20 @@ class FrontierExplorer:
             best = values.max(axis=1)
             values = np.where(tried, self.gamma * best[np.where(tried, successor, 0)], 1.0)
         self.values[:n] = values
+
+
+class FrontierExploration:
+    """A `FrontierExplorer` as the random branch of a learner's epsilon-greedy, over the counted
+    states of the compact states the learner sees: the wiring the options and the flat DQN share."""
+
+    def __init__(self, explorer: FrontierExplorer, count_over: str) -> None:
+        self.explorer, self.count_over = explorer, count_over
+
+    def random_action(self, state: np.ndarray) -> Callable[[], int]:
+        """The random branch of a step from `state`: the explorer's most promising action there."""
+        key = count_key(state, self.count_over)
+        return lambda: self.explorer.act(key)
+
+    def observe(self, state: np.ndarray, action: int, next_state: np.ndarray) -> None:
+        """Teach the explorer one step, whoever chose its action."""
+        self.explorer.observe(count_key(state, self.count_over), action, count_key(next_state, self.count_over))

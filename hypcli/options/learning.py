@@ -31,8 +31,8 @@ from torch import nn
 
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
-from hypcli.options.dqn import (DQNConfig, RewardHeldEpsilonGreedy, act_exploring, check_update_intervals,
-                                epsilon_greedy, make_dqn, rewarded_steps, set_rewarded_steps)
+from hypcli.options.dqn import (DQNConfig, act_exploring, check_update_intervals, epsilon_greedy, make_dqn,
+                                random_branch, reward_explorer, rewarded_steps, set_rewarded_steps)
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, grid_of
 from hypcli.options.pfrl_util import load_sampling, save_sampling
@@ -74,8 +74,8 @@ class SeparateDQNs:
         done = bool(fires[index]) or terminated
         agent = self.agents[index]
         agent.observe(next_state, 1.0 if fires[index] else bonus, done, cut)
-        if fires[index] and isinstance(agent.explorer, RewardHeldEpsilonGreedy):
-            agent.explorer.rewarded(agent.t)
+        if fires[index]:
+            reward_explorer(agent.explorer, agent.t)
 
     def save(self, directory: Path) -> None:
         """pfrl's snapshots, with what they leave out: the replay's sampling state and the step
@@ -140,11 +140,8 @@ class IntraOptionDQN:
         if not explore:
             return self.greedy(index, state)
         explorer = self.explorers[index]
-        greedy = lambda: self.greedy(index, state)  # noqa: E731
-        if random_action is None:
-            return int(explorer.select_action(int(self.option_steps[index]), greedy))
-        epsilon = explorer.compute_epsilon(int(self.option_steps[index]))
-        return int(random_action() if np.random.rand() < epsilon else greedy())
+        with random_branch(explorer, random_action):
+            return int(explorer.select_action(int(self.option_steps[index]), lambda: self.greedy(index, state)))
 
     def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
                 holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None:
@@ -153,9 +150,8 @@ class IntraOptionDQN:
                            holds=np.array(holds, dtype=bool), fires=np.array(fires, dtype=bool))
         self.option_steps[index] += 1
         self.transitions += 1
-        if self.config.epsilon_from_reward:  # every option whose subgoal this step reached
-            for j in np.flatnonzero(np.asarray(fires) & ~np.asarray(holds)):
-                self.explorers[j].rewarded(self.option_steps[j])
+        for j in np.flatnonzero(np.asarray(fires) & ~np.asarray(holds)):  # the options this step rewarded
+            reward_explorer(self.explorers[j], self.option_steps[j])
         cfg = self.config
         if len(self.replay) >= cfg.replay_start_size and self.transitions % cfg.update_interval == 0:
             self.update()

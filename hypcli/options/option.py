@@ -19,8 +19,8 @@ import numpy as np
 
 from hypcli.atomic import atomic_path
 from hypcli.errors import HypError
-from hypcli.options.dqn import DQNConfig
-from hypcli.options.exploration import FrontierExplorer, count_key
+from hypcli.options.dqn import DQNConfig, frontier_exploration
+from hypcli.options.exploration import FrontierExploration, count_key
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.learning import make_learner
 from hypcli.options.termination import Termination
@@ -80,8 +80,7 @@ class OptionSet:
         self.options = [Option(self, i) for i in range(len(terminations))]
         self.count_bonus, self.count_over = dqn_config.count_bonus, dqn_config.count_over
         self.visits: dict[bytes, int] = {}
-        self.explorer = FrontierExplorer(n_actions, dqn_config.gamma) \
-            if dqn_config.exploration == "frontier" else None
+        self.exploration = frontier_exploration(dqn_config, n_actions)
 
     def __len__(self) -> int:
         return len(self.terminations)
@@ -100,14 +99,13 @@ class OptionSet:
         limit = self.timeout if max_steps is None else min(self.timeout, max_steps)
         steps, task_reward = 0, 0.0
         holds = self.fires(state)
-        explores = learn and self.explorer is not None
-        key = count_key(state, self.count_over) if explores else None
+        explores = learn and self.exploration is not None
         while True:
             if not learn and rng is not None and rng.random() < eval_epsilon:
                 action = int(rng.integers(self.n_actions))
             elif explores:
                 action = self.learner.act(index, state, explore=True,
-                                          random_action=lambda: self.explorer.act(key))
+                                          random_action=self.exploration.random_action(state))
             else:
                 action = self.learner.act(index, state, explore=learn)
             _, reward, terminated, truncated, info = env.step(action)
@@ -118,9 +116,7 @@ class OptionSet:
             cut = steps >= limit or truncated
             if learn:
                 if explores:
-                    next_key = count_key(next_state, self.count_over)
-                    self.explorer.observe(key, action, next_key)
-                    key = next_key
+                    self.exploration.observe(state, action, next_state)
                 bonus = self.bonus(next_state) if self.count_bonus else 0.0
                 self.learner.observe(index, state, action, next_state, holds, fires, bonus,
                                      bool(terminated), cut)
@@ -144,7 +140,8 @@ class OptionSet:
         directory.mkdir(parents=True, exist_ok=True)
         self.learner.save(directory)
         with atomic_path(directory / "visits.pkl") as tmp, open(tmp, "wb") as fh:
-            pickle.dump({"visits": self.visits, "explorer": self.explorer}, fh)
+            pickle.dump({"visits": self.visits,
+                         "explorer": self.exploration.explorer if self.exploration is not None else None}, fh)
         index = {"learning": self.learning, "env_steps": env_steps, "timeout": self.timeout,
                  "options": [{"index": i, "name": o.name, "subgoal": o.termination.subgoal}
                              for i, o in enumerate(self.options)]}
@@ -172,7 +169,8 @@ class OptionSet:
         self.learner.load(directory)
         with open(directory / "visits.pkl", "rb") as fh:
             counts = pickle.load(fh)
-        self.visits, self.explorer = counts["visits"], counts["explorer"]
+        self.visits, explorer = counts["visits"], counts["explorer"]
+        self.exploration = FrontierExploration(explorer, self.count_over) if explorer is not None else None
         return int(index["env_steps"])
 
 
