@@ -428,11 +428,10 @@ def montezuma_classifier_cmd(
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Figure 2: add ladder rooms step by step, retrain each method, score on all ladder rooms."""
-    import json as _json
-
     from rich.table import Table
 
-    from hypcli.experiments.montezuma_classifier import run_montezuma_classifier
+    from hypcli.experiments.montezuma import run_montezuma_classifier
+    from hypcli.experiments.montezuma_classifier import read_cells, summarize
 
     config = MontezumaClassifierConfig(
         out=out_path, scale=scale, seeds=tuple(parse_seeds(seeds)),
@@ -443,7 +442,7 @@ def montezuma_classifier_cmd(
         **({"rooms": parse_room_steps(rooms)} if rooms is not None else {}))
     with claim_output(out_path, folder=True):
         path = run_montezuma_classifier(config)
-    summary = _json.loads((path / "results.json").read_text())["summary"]
+    summary = summarize(read_cells(path / "cells"))
     last = max(e["n_rooms"] for e in summary)
     table = Table(title="best member, mean +- std over seeds (Figure 2 at 1 and at "
                         f"{last} rooms)")
@@ -474,11 +473,11 @@ def montezuma_policy_cmd(
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Figures 3 and 4: DQN options from every ladder top, terminated by each method's best member."""
-    import json as _json
-
     from rich.table import Table
 
-    from hypcli.experiments.montezuma_policy import run_montezuma_policy
+    from hypcli.experiments.montezuma import run_montezuma_policy
+    from hypcli.experiments.montezuma_classifier import read_cells
+    from hypcli.experiments.montezuma_policy import OPTION_FORMAT, summarize
 
     config = MontezumaPolicyConfig(
         classifiers=classifiers, out=out_path, scale=scale,
@@ -487,7 +486,7 @@ def montezuma_policy_cmd(
         steps=steps, executions=executions, threads=threads, force=force, show_progress=not quiet)
     with claim_output(out_path, folder=True):
         path = run_montezuma_policy(config)
-    summary = _json.loads((path / "results.json").read_text())["summary"]
+    summary = summarize(read_cells(path / "cells", OPTION_FORMAT))
     table = Table(title="mean distance from the options' own terminations to the nearest ladder base (Figure 3)")
     for col in ("method", "rooms", "mean distance", "terminated", "in target room", "unscored", "seeds"):
         table.add_column(col, justify="right")

@@ -10,18 +10,20 @@ then scored on a separately collected labeled set of ALL ladder rooms, including
 on, and the best member's accuracy and balanced accuracy are recorded per method, seed and
 step. `room_counts` restricts the steps trained (a diversity study needs only 1 and 7).
 
-Three datasets are collected once per run folder (and reused): `data/train.h5` (the rooms of
-the order, collection seed 0), `data/eval.h5` (every ladder room, seed 1: other placements and
-walks) and `data/unlabeled.h5` (all 24 rooms, seed 2; its labels are never read for training).
+Each (method, seed, step count) is one cell (`run_cell`, the sweep's `montezuma-classifier`
+stage); its datasets come from `collect-montezuma` cells (`collect_config`): train (the rooms
+of the order, collection seed 0), eval (every ladder room, seed 1: other placements and walks)
+and unlabeled (all 24 rooms, seed 2; its labels are never read for training), collected once
+and shared by every cell. A cell's folder holds its classifier run (classifier/, the `hyp
+train-classifiers` layout, resume checkpoint removed once scored) and run.json, whose "result"
+holds the scores: the one results format, read by `read_cells`.
 
-Run folder:
+`hyp montezuma-classifier` runs the grid of cells in its folder (hypcli.experiments.montezuma):
 
     run.json                 format marker, schema version, status, config (the settings), provenance
-    data/*.h5                the three datasets
-    classifiers/<cell>/      one classifier run per cell (`hyp train-classifiers` layout; the
-                             resume checkpoint is removed once the cell is scored)
-    cells/<cell>.json        one finished cell: its scores (a cell is never redone)
-    results.csv, results.json   every cell of the requested grid, plus mean and std over seeds
+    data/<name>/data.h5      the three datasets
+    cells/<cell>/            one classifier cell; the sweep's markers say which are done (.sweep/)
+    results.csv              every finished cell of the requested grid
     figure2.png              best-member accuracy against the number of training rooms
 """
 
@@ -29,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -38,25 +39,28 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma, max_states
+from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.data.schema import SubgoalDataset, open_dataset
 from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
-from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
-from hypcli.provenance import provenance, write_csv, write_json
-from hypcli.runfolder import RunFolder
+from hypcli.provenance import find_records, jsonable, write_csv
+from hypcli.runfolder import COMPLETE, RECORD, RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
-EXPERIMENT_VERSION = 3
+EXPERIMENT_VERSION = 4
 WHAT = "`hyp montezuma-classifier` run folder"
+CELL_FORMAT = "hypcli.experiments.montezuma_classifier.cell"
+CELL_VERSION = 1
+CELL_WHAT = "Montezuma classifier cell"
 SUBGOAL = "ClimbDownLadder"
 EXPERIMENT_METHODS = ("cnn", "standard", "divdis", "dbat")
 DEFAULT_METHODS = ("cnn", "standard", "divdis")
 UNLABELED_METHODS = ("divdis", "dbat")  # the methods that train on unlabeled states
-TRAIN_SEED, EVAL_SEED, UNLABELED_SEED = 0, 1, 2  # collection seeds of the three datasets
+DATASET_SEEDS = {"train": 0, "eval": 1, "unlabeled": 2, "confirm": 3}
+"""The collection seed of each dataset: the eval set is other placements and walks than the
+training set; confirm is a second evaluation set that no step of the experiment sees."""
 THRESHOLD = 0.5  # a member says "at a ladder base" when its probability exceeds this
-COLLECT_RATE = 900.0  # states/s of `collect_montezuma` on a 2-core machine, for the estimate
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,8 @@ class MontezumaClassifierConfig:
     """Discard the run in the folder and start over."""
     show_progress: bool = True
     """Show progress bars."""
+    data: dict[str, str] | None = None
+    """One cell's datasets by name (train, eval, unlabeled); the command and the sweep set it."""
 
     def room_steps(self) -> tuple[tuple[int, ...], ...]:
         """`rooms` as one tuple of rooms per step."""
@@ -227,9 +233,10 @@ def settings(config: MontezumaClassifierConfig) -> dict[str, Any]:
             "room_counts": list(config.counts()), "eval_rooms": list(LADDER_ROOMS),
             "classifier": classifier, "epochs": scale.epochs, "steps": scale.steps,
             "threshold": THRESHOLD,
-            "collection": {"train": {**asdict(scale.train), "seed": TRAIN_SEED},
-                           "eval": {**asdict(scale.eval), "seed": EVAL_SEED},
-                           "unlabeled": {**asdict(scale.unlabeled), "seed": UNLABELED_SEED}}}
+            "collection": {"train": {**asdict(scale.train), "seed": DATASET_SEEDS["train"]},
+                           "eval": {**asdict(scale.eval), "seed": DATASET_SEEDS["eval"]},
+                           "unlabeled": {**asdict(scale.unlabeled),
+                                         "seed": DATASET_SEEDS["unlabeled"]}}}
 
 
 def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int,
@@ -245,44 +252,35 @@ def _classifier_config(config: MontezumaClassifierConfig, method: str, seed: int
 
 # -- data -----------------------------------------------------------------------------------
 
-def _datasets(config: MontezumaClassifierConfig) -> dict[str, tuple[list[int], bool, Collection, int]]:
-    """name -> (rooms, unlabeled, density, collection seed) of the three datasets."""
-    scale = config.resolved_scale()
-    rooms = [r for step in config.room_steps() for r in step]
-    return {"train": (rooms, False, scale.train, TRAIN_SEED),
-            "eval": (list(LADDER_ROOMS), False, scale.eval, EVAL_SEED),
-            "unlabeled": (list(range(NUM_ROOMS)), True, scale.unlabeled, UNLABELED_SEED)}
+def collect_config(scale: str, dataset: str, out: Path,
+                   rooms: tuple[int | tuple[int, ...], ...] = PAPER_ROOM_STEPS) -> MontezumaCollectConfig:
+    """The collection of one of the experiment's datasets at `scale`: train (the rooms of the
+    order `rooms`), eval and confirm (every ladder room, at the evaluation density) or unlabeled
+    (all 24 rooms), each with its own seed (`DATASET_SEEDS`)."""
+    density = known(SCALES, scale, "scale")
+    if dataset not in DATASET_SEEDS:
+        raise HypError(f"unknown dataset '{dataset}' (known: {', '.join(DATASET_SEEDS)})")
+    chosen = {"train": ([r for step in rooms for r in (step if isinstance(step, (list, tuple)) else [step])],
+                        density.train),
+              "eval": (list(LADDER_ROOMS), density.eval), "confirm": (list(LADDER_ROOMS), density.eval),
+              "unlabeled": (list(range(NUM_ROOMS)), density.unlabeled)}
+    room_list, collection = chosen[dataset]
+    return MontezumaCollectConfig(rooms=room_list, out=Path(out), unlabeled=dataset == "unlabeled",
+                                  seed=DATASET_SEEDS[dataset], force=True, **asdict(collection))
 
 
-def _collect_config(path: Path, rooms: list[int], unlabeled: bool, density: Collection,
-                    seed: int) -> MontezumaCollectConfig:
-    return MontezumaCollectConfig(rooms=rooms, out=path, unlabeled=unlabeled, seed=seed,
-                                  **asdict(density))
-
-
-def dataset_states(config: MontezumaClassifierConfig) -> dict[str, int]:
-    """The most states the collection of each of the three datasets yields (for estimates)."""
-    return {name: max_states(rooms, _collect_config(Path(config.out) / "data" / f"{name}.h5", rooms,
-                                                    unlabeled, density, seed))
-            for name, (rooms, unlabeled, density, seed) in _datasets(config).items()}
-
-
-def collect_data(config: MontezumaClassifierConfig,
-                 load_observations: bool = True) -> dict[str, SubgoalDataset]:
-    """The three datasets of the run folder, collected where missing, checked where present."""
-    folder = Path(config.out) / "data"
+def open_data(config: MontezumaClassifierConfig, paths: dict[str, Path]) -> dict[str, SubgoalDataset]:
+    """The datasets `paths` names (train, eval, unlabeled), each checked to be the collection this
+    experiment's scale and room order need."""
     found: dict[str, SubgoalDataset] = {}
-    for name, (rooms, unlabeled, density, seed) in _datasets(config).items():
-        path = folder / f"{name}.h5"
-        wanted = _collect_config(path, rooms, unlabeled, density, seed)
-        if not path.is_file():
-            collect_montezuma(wanted, show_progress=config.show_progress)
-        ds = open_dataset(path, load_observations=load_observations)
+    for name, path in paths.items():
+        wanted = collect_config(config.scale, name, path, config.rooms)
+        ds = open_dataset(Path(path))
         recorded = json.loads(ds.attrs.get("collection_config", "{}"))
-        for key in ("rooms", "unlabeled", "seed", *asdict(density)):
+        for key in ("rooms", "unlabeled", "seed", *asdict(Collection())):
             if recorded.get(key) != getattr(wanted, key):
                 raise HypError(f"{path} was collected with {key} = {recorded.get(key)!r}, this run "
-                               f"needs {getattr(wanted, key)!r}; delete the file or pass --force")
+                               f"needs {getattr(wanted, key)!r}")
         if ds.domain != "montezuma":
             raise HypError(f"{path} is a {ds.domain} dataset, expected montezuma")
         found[name] = ds
@@ -363,161 +361,94 @@ def score_run(run: Any, eval_data: SubgoalDataset, train_rooms: list[int]) -> di
             "eval_unseen_states": int(unseen.sum())}
 
 
-# -- cells ----------------------------------------------------------------------------------
+# -- one cell: the stage the sweep and the command run ---------------------------------------
 
-@dataclass(frozen=True)
-class Cell:
-    """One training run: a method and seed on the rooms of the first `n_rooms` steps."""
+def cell_config(params: dict[str, Any], folder: Path) -> MontezumaClassifierConfig:
+    """The experiment config of one cell: `params` name one `method`, `seed` and `n_rooms`,
+    the other MontezumaClassifierConfig settings, and the datasets (`train`, `eval`,
+    `unlabeled`), which go in `data` as paths."""
+    from hypcli.experiments.stages import make_config
 
-    method: str
-    seed: int
-    n_rooms: int
-    rooms: tuple[int, ...]
-    added: tuple[int, ...]
-
-    @property
-    def key(self) -> str:
-        return f"n{self.n_rooms}-{self.method}-s{self.seed}"
-
-
-def grid(config: MontezumaClassifierConfig) -> list[Cell]:
-    """Every cell, step count outermost (so a partial run has whole step counts first)."""
-    steps = config.room_steps()
-    return [Cell(method, seed, n, tuple(r for step in steps[:n] for r in step), steps[n - 1])
-            for n in config.counts() for seed in config.seeds for method in config.methods]
+    params = dict(params)
+    cell = {"methods": (params.pop("method", "divdis"),), "seeds": (params.pop("seed", 0),),
+            "room_counts": (params.pop("n_rooms", 1),)}
+    data = {name: params.pop(name, None) for name in ("train", "eval", "unlabeled")}
+    if not data["train"] or not data["eval"] or (cell["methods"][0] in UNLABELED_METHODS
+                                                 and not data["unlabeled"]):
+        raise HypError("montezuma-classifier: 'train' and 'eval' (collect-montezuma datasets, e.g. "
+                       "{ref: data, where: {dataset: train}}) are required, and 'unlabeled' for "
+                       "divdis and dbat")
+    return check_config(make_config(
+        MontezumaClassifierConfig, params, "montezuma-classifier", out=folder, force=False,
+        show_progress=False, data={name: str(path) for name, path in data.items() if path}, **cell))
 
 
-@dataclass
-class Estimate:
-    """Seconds per training step and per epoch (checkpoint and setup), per method, and per
-    scored frame, measured on this machine just before the run."""
-
-    step: dict[str, float] = field(default_factory=dict)
-    epoch: dict[str, float] = field(default_factory=dict)
-    frame: dict[str, float] = field(default_factory=dict)
-
-    def cell_seconds(self, method: str, epochs: int, steps: int, eval_frames: int) -> float:
-        return epochs * (steps * self.step[method] + self.epoch[method]) \
-            + eval_frames * self.frame[method]
-
-
-def calibrate(config: MontezumaClassifierConfig, data: dict[str, SubgoalDataset]) -> Estimate:
-    """Time two 3-step epochs per method on this machine's current load."""
-    from hypcli.classifiers import TrainingData, train_classifiers
-
-    est = Estimate()
-    train, unl = data["train"], data["unlabeled"]
-    batch = _classifier_config(config, "cnn", 0, 2).batch_size
-    n = min(len(train), 3 * batch)
-    order = np.argsort(train.labels[SUBGOAL] != 1, kind="stable")[:n]  # positives first
-    with tempfile.TemporaryDirectory(prefix="hyp-calibrate-") as tmp:
-        for method in config.methods:
-            cfg = _classifier_config(config, method, 0, 2)
-            sample = TrainingData(train.observations[order], train.labels[SUBGOAL][order][:, None],
-                                  (SUBGOAL,), unl.observations[:cfg.unlabeled_batch_size]
-                                  if method in UNLABELED_METHODS else None)
-            start = time.perf_counter()
-            run = train_classifiers(cfg, sample, Path(tmp) / method, show_progress=False)
-            total = time.perf_counter() - start
-            steps = 2 * -(-n // cfg.batch_size)
-            loop = float(run.record["train_seconds"])
-            est.step[method] = loop / steps
-            est.epoch[method] = max(total - loop, 0.0) / 2
-            frames = train.observations[:256]
-            start = time.perf_counter()
-            run.predict(frames, SUBGOAL)
-            est.frame[method] = (time.perf_counter() - start) / len(frames)
-    return est
-
-
-def _train_cell(config: MontezumaClassifierConfig, cell: Cell, epochs: int,
-                data: dict[str, SubgoalDataset], folder: Path, progress: OnProgress) -> Any:
-    """Train (or continue, or reopen) the cell's classifier run in `folder`; `progress` is told
-    of every epoch."""
+def run_cell(config: MontezumaClassifierConfig, folder: Path) -> Path:
+    """Train (or continue, or reopen) one cell's classifier in `folder`/classifier and score it
+    on the evaluation set; the cell's record, run.json, holds the scores ("result")."""
     from hypcli.classifiers.train import continue_training
 
-    return continue_training(_classifier_config(config, cell.method, cell.seed, epochs),
-                             training_data(data, list(cell.rooms), cell.method), folder,
-                             keep_checkpoint=False, show_progress=False, progress=progress)
-
-
-def _cell_row(cell: Cell, run: Any, data: dict[str, SubgoalDataset], epochs: int,
-              steps_per_epoch: int, folder: str) -> dict[str, Any]:
-    """A finished cell's record: what it trained on and how it scored."""
-    pick = np.isin(data["train"].state["room"], cell.rooms)
-    return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
-            "rooms": list(cell.rooms), "added_rooms": list(cell.added), "k": run.k,
-            "epochs": epochs, "steps": epochs * steps_per_epoch, "train_states": int(pick.sum()),
-            "train_positives": int((data["train"].labels[SUBGOAL][pick] == 1).sum()),
-            "classifier_run": folder, "train_seconds": float(run.record.get("train_seconds", 0.0)),
-            "torch_threads": torch.get_num_threads(),
-            **score_run(run, data["eval"], list(cell.rooms))}
-
-
-def run_montezuma_classifier(config: MontezumaClassifierConfig) -> Path:
-    """Run (or continue) the classifier experiment; returns the run folder.
-
-    Finished cells are kept and skipped, so an interrupted run continues where it stopped
-    and more seeds can be added later. Results and Figure 2 are rewritten at the end.
-    """
-    from hypcli.experiments.plots_montezuma import figure2
-
     config = check_config(config)
+    [method], [seed], [n_rooms] = config.methods, config.seeds, config.counts()
     torch.set_num_threads(config.threads)
-    experiment = RunFolder.open(config.out, EXPERIMENT_FORMAT, EXPERIMENT_VERSION, WHAT,
-                                settings(config), force=config.force)
-    out = experiment.path
-    missing = [name for name in _datasets(config) if not (out / "data" / f"{name}.h5").is_file()]
-    if missing:
-        states = sum(n for name, n in dataset_states(config).items() if name in missing)
-        console.print(f"collecting {', '.join(missing)} data: at most {states} states, "
-                      f"about {format_seconds(states / COLLECT_RATE)}")
-    cells = grid(config)
-    pending = [c for c in cells if experiment.cell(c.key, cell_identity(c)) is None]
-    data = collect_data(config, load_observations=bool(pending))
-    scale = config.resolved_scale()
-    batch = _classifier_config(config, "cnn", 0, 1).batch_size
-    room = data["train"].state["room"]
-    if pending:
-        est = calibrate(config, data)
-        plan = {}
-        for c in pending:
-            states = int(np.isin(room, c.rooms).sum())
-            plan[c.key] = (-(-states // batch), scale.cell_epochs(states, batch))
-        seconds = sum(est.cell_seconds(c.method, plan[c.key][1], plan[c.key][0], len(data["eval"]))
-                      for c in pending)
-        console.print(f"{len(pending)} of {len(cells)} cells to train ({len(cells) - len(pending)} "
-                      f"done): estimated {format_seconds(seconds)} at {config.threads} torch "
-                      f"thread(s)")
-        with progress_bar(config.show_progress) as progress:
-            overall = progress.add_task("montezuma classifiers", total=len(pending))
-            epoch_task = progress.add_task("epochs", total=1)
-            for cell in pending:
-                steps, epochs = plan[cell.key]
-                progress.update(overall, info=f"{cell.method} seed {cell.seed}, "
-                                              f"{cell.n_rooms} room(s)")
-                progress.reset(epoch_task, total=epochs)
-                folder = out / "classifiers" / cell.key
-                start = time.perf_counter()
-                run = _train_cell(config, cell, epochs, data, folder,
-                                  bar_progress(progress, epoch_task))
-                row = _cell_row(cell, run, data, epochs, steps, str(folder.relative_to(out)))
-                row["cell_seconds"] = round(time.perf_counter() - start, 3)
-                experiment.save_cell(cell.key, row)
-                progress.update(overall, advance=1)
-    rows = [experiment.cell(c.key, cell_identity(c)) for c in cells]
-    write_results(config, [r for r in rows if r is not None])
-    figure2(out / "results.json", out / "figure2.png")
-    experiment.complete()
-    return out
+    steps = config.room_steps()
+    rooms = [r for step in steps[:n_rooms] for r in step]
+    data = open_data(config, {name: Path(p) for name, p in config.data.items()})
+    record = {k: v for k, v in settings(config).items() if k != "room_counts"}
+    cell = RunFolder.open(folder, CELL_FORMAT, CELL_VERSION, CELL_WHAT,
+                          {**record, "method": method, "seed": seed, "n_rooms": n_rooms,
+                           "data": config.data})
+    batch = _classifier_config(config, method, seed, 1).batch_size
+    pick = np.isin(data["train"].state["room"], rooms)
+    steps_per_epoch = -(-int(pick.sum()) // batch)
+    epochs = config.resolved_scale().cell_epochs(int(pick.sum()), batch)
+    start = time.perf_counter()
+    run = continue_training(_classifier_config(config, method, seed, epochs),
+                            training_data(data, rooms, method), Path(folder) / "classifier",
+                            keep_checkpoint=False, show_progress=False)
+    cell.complete(result={
+        "key": Path(folder).name, "method": method, "seed": seed, "n_rooms": n_rooms, "rooms": rooms,
+        "added_rooms": list(steps[n_rooms - 1]), "k": run.k, "epochs": epochs,
+        "steps": epochs * steps_per_epoch, "train_states": int(pick.sum()),
+        "train_positives": int((data["train"].labels[SUBGOAL][pick] == 1).sum()),
+        "classifier_run": "classifier", "train_seconds": float(run.record.get("train_seconds", 0.0)),
+        "torch_threads": torch.get_num_threads(), **score_run(run, data["eval"], rooms),
+        "cell_seconds": round(time.perf_counter() - start, 3), "settings": record})
+    return Path(folder)
 
 
-def read_experiment(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """The record and the finished cells of a `hyp montezuma-classifier` run folder (what
-    `hyp montezuma-policy` builds on); a single classifier run is refused by name."""
-    experiment = RunFolder(folder, EXPERIMENT_FORMAT, EXPERIMENT_VERSION, WHAT)
+def read_cells(root: Path, fmt: str = CELL_FORMAT) -> list[dict[str, Any]]:
+    """The one reader of the experiments' results: every complete cell of format `fmt` (a
+    classifier or an option cell) under `root`, its run.json "result" with "folder" added."""
+    return [{**record["result"], "folder": str(path.parent)}
+            for path, record in find_records(root, RECORD, fmt)
+            if record.get("status") == COMPLETE and isinstance(record.get("result"), dict)]
+
+
+# -- the command's grid ----------------------------------------------------------------------
+
+def grid_stages(config: MontezumaClassifierConfig) -> list[dict[str, Any]]:
+    """The command's grid as sweep stages (spec entries): the three datasets, then one cell per
+    step count, seed and method (step count outermost)."""
+    fixed = {k: v for k, v in jsonable(config).items()
+             if k not in ("out", "force", "show_progress", "seeds", "methods", "room_counts", "data")}
+    data = {name: {"ref": "data", "where": {"dataset": name}} for name in ("train", "eval", "unlabeled")}
+    return [{"name": "data", "type": "collect-montezuma", "over": ["dataset"],
+             "axes": {"dataset": ["train", "eval", "unlabeled"]}, "key": "{dataset}",
+             "params": {"scale": config.scale, "dataset": "{dataset}", "rooms": fixed["rooms"]}},
+            {"name": "cells", "type": "montezuma-classifier", "over": ["n_rooms", "seed", "method"],
+             "axes": {"n_rooms": list(config.counts()), "seed": list(config.seeds),
+                      "method": list(config.methods)},
+             "key": "n{n_rooms}-{method}-s{seed}",
+             "params": {**fixed, "method": "{method}", "seed": "{seed}", "n_rooms": "{n_rooms}",
+                        **data}}]
+
+
+def read_experiment(folder: Path) -> list[dict[str, Any]]:
+    """The finished cells of a `hyp montezuma-classifier` run folder (what `hyp
+    montezuma-policy` builds on); a single classifier run is refused by name."""
     try:
-        record = experiment.read()
+        RunFolder(folder, EXPERIMENT_FORMAT, EXPERIMENT_VERSION, WHAT).read()
     except HypError:
         from hypcli.classifiers.run import read_run_record
 
@@ -527,15 +458,10 @@ def read_experiment(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]
             raise HypError(f"{folder}: not a {WHAT} (no readable run.json of one)") from None
         raise HypError(f"{folder} is a single {run.get('domain')} classifier run; --classifiers takes "
                        f"the folder of `hyp montezuma-classifier`") from None
-    cells = experiment.cells()
+    cells = read_cells(Path(folder) / "cells")
     if not cells:
         raise HypError(f"{folder}: the classifier experiment has no finished cells")
-    return record, cells
-
-
-def cell_identity(cell: Cell) -> dict[str, Any]:
-    """What a stored cell must match to count as this cell's result."""
-    return {"rooms": list(cell.rooms)}
+    return cells
 
 
 # -- results --------------------------------------------------------------------------------
@@ -563,18 +489,3 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 entry[f"{metric}_std"] = float(np.std(values))
             summary.append(entry)
     return summary
-
-
-def write_results(config: MontezumaClassifierConfig, rows: list[dict[str, Any]]) -> None:
-    """results.csv (one row per cell) and results.json (cells, summary, settings, provenance)."""
-    out = Path(config.out)
-    write_csv(out / "results.csv", CSV_COLUMNS,
-              [{**row, **{k: " ".join(map(str, row[k])) for k in ("rooms", "added_rooms")}}
-               for row in rows])
-    eval_file = open_dataset(out / "data" / "eval.h5", load_observations=False)
-    negatives = float((eval_file.labels[SUBGOAL] == 0).mean())
-    write_json(out / "results.json", {
-        "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION,
-        "seeds": list(config.seeds), "methods": list(config.methods),
-        "settings": settings(config), "majority_accuracy": negatives,
-        "cells": rows, "summary": summarize(rows), "provenance": provenance()})

@@ -1,8 +1,8 @@
 """The diversity study: does any diversity setting give the ensembles the one-room advantage
 over a single CNN that the paper's Figure 2 shows?
 
-Each setting (a method and its weights) is one `hyp montezuma-classifier` run, trained after
-the first and the last room step only. This module pools the runs' cells and tabulates, per
+Each setting (a method and its weights) is a stage of classifier cells, trained after the
+first and the last room step only. This module pools the cells and tabulates, per
 setting and step count, the best member's balanced accuracy on all ladder rooms (mean and
 standard error over seeds) and its advantage over the CNN of the same seed and step count.
 The weights are read from each run's recorded classifier settings, so a table row always
@@ -11,11 +11,11 @@ names what was trained. No label of the evaluation set is used in training.
 The evaluation set both picks each run's best member and scores it, and the study then picks
 the best of many settings on the same numbers, so its winner is flattered twice. The study
 therefore re-scores every one-room run's chosen member on a fresh labeled set of all ladder
-rooms (collection seed CONFIRM_SEED, the evaluation set's density; no classifier step has seen
-it): the `confirmed_*` columns. A setting's edge that survives there is not selection.
+rooms (the `collect-montezuma` confirm dataset: collection seed CONFIRM_SEED, the evaluation
+set's density; no classifier step has seen it): the `confirmed_*` columns. A setting's edge
+that survives there is not selection.
 
-Output folder: diversity.csv, diversity.json (rows, the runs read, provenance), diversity.png
-and data/confirm.h5 (the fresh set).
+Output folder: diversity.csv, diversity.json (rows, the cells read, provenance), diversity.png.
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 
 from hypcli.errors import HypError
-from hypcli.provenance import find_records, provenance, write_csv, write_json
+from hypcli.experiments.montezuma_classifier import DATASET_SEEDS
+from hypcli.provenance import provenance, write_csv, write_json
 
 FORMAT = "hypcli.experiments.montezuma_diversity"
-CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
 METRIC = "best_balanced_accuracy"
-CONFIRM_SEED = 3  # the classifier experiments collect with seeds 0 (train), 1 (eval), 2 (unlabeled)
+CONFIRM_SEED = DATASET_SEEDS["confirm"]
 CONFIRM_ROOMS = 1  # the step count re-scored: the paper's claim is about one room
 COLUMNS = ("setting", "method", "diversity_weight", "marginal_weight", "n_rooms", "seeds",
            "mean", "se", "advantage_mean", "advantage_se", "advantage_seeds",
@@ -49,43 +49,22 @@ def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
             "marginal_weight": marginal}
 
 
-def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[tuple[Path, dict[str, Any]]]]:
-    """Every finished cell of the classifier experiments under `folders`, with its setting and
-    where its classifier run lies; and the results.json files read."""
+def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
+    """Every finished classifier cell under `folders`, with its setting and where its
+    classifier run lies; and the cell folders read."""
+    from hypcli.experiments.montezuma_classifier import read_cells as classifier_cells
+
     cells, sources = [], []
     for folder in folders:
-        for path, record in find_records(folder, "results.json", CLASSIFIER_FORMAT):
-            classifier = record["settings"]["classifier"]
-            sources.append((path, record))
-            for cell in record["cells"]:
-                cells.append({**setting(cell["method"], classifier), "seed": cell["seed"],
-                              "n_rooms": cell["n_rooms"], "value": float(cell[METRIC]),
-                              "run": path.parent / cell["classifier_run"],
-                              "best_member": int(cell["best_member"])})
+        for cell in classifier_cells(folder):
+            sources.append(cell["folder"])
+            cells.append({**setting(cell["method"], cell["settings"]["classifier"]), "seed": cell["seed"],
+                          "n_rooms": cell["n_rooms"], "value": float(cell[METRIC]),
+                          "run": Path(cell["folder"]) / cell["classifier_run"],
+                          "best_member": int(cell["best_member"])})
     if not cells:
-        raise HypError(f"no `hyp montezuma-classifier` results under {', '.join(map(str, folders))}")
+        raise HypError(f"no Montezuma classifier cells under {', '.join(map(str, folders))}")
     return cells, sources
-
-
-def fresh_eval_set(sources: list[tuple[Path, dict[str, Any]]], out: Path, show_progress: bool) -> Any:
-    """The fresh labeled set of all ladder rooms, collected once into `out`/data/confirm.h5 at
-    the evaluation density the experiments share."""
-    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
-    from hypcli.data.schema import open_dataset
-
-    densities = {json.dumps({k: v for k, v in record["settings"]["collection"]["eval"].items()
-                             if k != "seed"}, sort_keys=True) for _, record in sources}
-    if len(densities) != 1:
-        raise HypError("the classifier experiments were scored on evaluation sets of different "
-                       "densities; a study compares runs of one scale")
-    density = json.loads(densities.pop())
-    rooms = sorted({r for _, record in sources for r in record["settings"]["eval_rooms"]})
-    path = out / "data" / "confirm.h5"
-    if not path.is_file():
-        collect_montezuma(MontezumaCollectConfig(rooms=rooms, out=path, unlabeled=False,
-                                                 seed=CONFIRM_SEED, **density),
-                          show_progress=show_progress)
-    return open_dataset(path)
 
 
 def confirm(cells: list[dict[str, Any]], data: Any) -> None:
@@ -137,21 +116,24 @@ def best_advantage(rows: list[dict[str, Any]], n_rooms: int = 1) -> dict[str, An
     return max(ensembles, key=lambda r: r["advantage_mean"]) if ensembles else None
 
 
-def write_study(folders: list[Path], out: Path, show_progress: bool = False) -> Path:
-    """Tabulate, confirm on a fresh set and draw the study of the runs under `folders` into
-    the folder `out`."""
+def write_study(folders: list[Path], out: Path, confirm_set: Path) -> Path:
+    """Tabulate the runs under `folders`, confirm them on the fresh set `confirm_set` (a
+    `collect-montezuma` confirm dataset), and draw the study into the folder `out`."""
+    from hypcli.data.schema import open_dataset
     from hypcli.experiments.plots_montezuma import diversity_figure
 
     cells, sources = read_cells(folders)
+    fresh = open_dataset(Path(confirm_set))
+    if json.loads(fresh.attrs.get("collection_config", "{}")).get("seed") != CONFIRM_SEED:
+        raise HypError(f"{confirm_set}: not a confirm set (collection seed {CONFIRM_SEED})")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    confirm(cells, fresh_eval_set(sources, out, show_progress))
+    confirm(cells, fresh)
     rows = diversity_table(cells)
     write_csv(out / "diversity.csv", COLUMNS, rows)
     write_json(out / "diversity.json", {"format": FORMAT, "metric": METRIC, "rows": rows,
                                         "best_one_room": best_advantage(rows),
-                                        "confirm_seed": CONFIRM_SEED,
-                                        "results": [str(path) for path, _ in sources],
-                                        "provenance": provenance()})
+                                        "confirm_seed": CONFIRM_SEED, "confirm_set": str(confirm_set),
+                                        "cells": sources, "provenance": provenance()})
     diversity_figure(rows, out / "diversity.png")
     return out

@@ -26,14 +26,14 @@ distance of a cell averages the finite distances of its terminations and counts 
 (inf) ones apart (they are stored as JSON `Infinity`); pfrl requires the target-update interval (the paper's
 10) to be a multiple of the update interval 4, so DQNConfig's 8 is used.
 
-Run folder:
+Each option is one cell (`run_cell`, the sweep's `montezuma-policy` stage): its folder's
+run.json holds the option's training summary and every execution ("result"). The command
+`hyp montezuma-policy` runs one cell per finished classifier cell and ladder top:
 
-    run.json               format marker, schema version, status, config (the settings), the
-                           classifier experiment used, provenance
-    cells/<cell>.json      one finished option: its training summary and every execution
+    run.json               format marker, schema version, status, config (the settings), provenance
+    cells/<cell>/          one option cell (run.json), and the sweep's markers in .sweep/
     terminations.csv       one row per execution of every finished cell
     results.csv            one row per cell (method, seed, rooms, ladder): mean distance etc.
-    results.json           cells, the per-method summary over seeds, settings, provenance
     figure3.png            mean termination distance against the number of training rooms
     figure4.png            termination positions of one ladder's options, whose base room was
                            never trained on, on the images of its rooms
@@ -50,20 +50,23 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypcli.envs.ladders import LADDERS, Ladder, mean_termination_distance, termination_distance
+from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
-from hypcli.experiments.montezuma_classifier import read_experiment
+from hypcli.experiments.montezuma_classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
+                                                     read_experiment)
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import DQNConfig, Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
-from hypcli.progress import OnProgress, bar_progress, console, format_seconds, progress_bar
-from hypcli.provenance import provenance, write_csv, write_json
+from hypcli.provenance import jsonable, write_csv
 from hypcli.runfolder import RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
-EXPERIMENT_VERSION = 2
+EXPERIMENT_VERSION = 3
 WHAT = "Montezuma policy experiment (`hyp montezuma-policy`)"
+OPTION_FORMAT = "hypcli.experiments.montezuma_policy.cell"
+OPTION_VERSION = 1
+OPTION_WHAT = "Montezuma option cell"
 METHODS = ("cnn", "standard", "divdis")
 THRESHOLD = 0.5
 EVAL_EPSILON = 0.05
@@ -121,7 +124,7 @@ class MontezumaPolicyConfig:
     override the scale (the tests use them to stay tiny)."""
 
     classifiers: Path = Path("runs/montezuma-classifier")
-    """Run folder of `hyp montezuma-classifier`."""
+    """Run folder of `hyp montezuma-classifier` (of one option cell: its classifier cell's)."""
     out: Path = Path("runs/montezuma-policy")
     """Run folder (resumed if it exists)."""
     scale: str = "demo"
@@ -162,31 +165,10 @@ class MontezumaPolicyConfig:
                        epsilon_decay_steps=scale.epsilon_decay_steps, hidden=scale.hidden)
 
 
-# -- cells: an option from one ladder top per finished classifier cell -----------------------
+# -- the grid: an option from each ladder top per finished classifier cell -------------------
 
-@dataclass(frozen=True)
-class Cell:
-    """One option: the best member of (method, seed, first n rooms) from one ladder top."""
-
-    method: str
-    seed: int
-    n_rooms: int
-    rooms: tuple[int, ...]
-    ladder: int
-    classifier_run: str
-    member: int
-
-    @property
-    def key(self) -> str:
-        return f"n{self.n_rooms}-{self.method}-s{self.seed}-L{self.ladder}"
-
-    @property
-    def spec(self) -> Ladder:
-        return LADDERS[self.ladder]
-
-
-def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, list[Cell], dict]:
-    """Validate the config against the classifier experiment; returns the grid of cells."""
+def check_scale(config: MontezumaPolicyConfig) -> PolicyScale:
+    """The config's scale with its overrides, checked; bad values raise a one-line HypError."""
     scale = config.resolved_scale()
     for name in ("steps", "executions", "max_episode_steps"):
         if getattr(scale, name) < 1:
@@ -195,13 +177,23 @@ def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, 
         raise HypError("threads must be a positive integer")
     ladders = scale.ladders if scale.ladders is not None else tuple(range(len(LADDERS)))
     for i in ladders:
-        if not 0 <= i < len(LADDERS):
+        if not isinstance(i, int) or not 0 <= i < len(LADDERS):
             raise HypError(f"unknown ladder {i} (ladders are 0-{len(LADDERS) - 1}, "
                            f"see hypcli.envs.ladders.LADDERS)")
     if config.figure4_ladder is not None and config.figure4_ladder not in ladders:
         raise HypError(f"figure 4 ladder {config.figure4_ladder} is not one of this run's ladders "
                        f"({', '.join(map(str, ladders))})")
-    record, rows = read_experiment(config.classifiers)
+    return replace(scale, ladders=tuple(ladders))
+
+
+def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, list[dict[str, Any]]]:
+    """Validate the config against the classifier experiment; returns the config with its
+    methods, seeds, room counts and ladders filled in, and the classifier cells it uses. Every
+    classifier is loaded here, so a damaged one is refused before anything is written."""
+    from hypcli.classifiers import load_classifier_run
+
+    scale = check_scale(config)
+    rows = read_experiment(config.classifiers)
     have = {(r["method"], r["seed"], r["n_rooms"]): r for r in rows}
     methods = config.methods or tuple(m for m in METHODS if any(k[0] == m for k in have))
     for m in methods:
@@ -210,28 +202,42 @@ def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, 
     seeds = config.seeds if config.seeds is not None else \
         scale.seeds if scale.seeds is not None else tuple(sorted({k[1] for k in have}))
     counts = scale.room_counts or tuple(sorted({k[2] for k in have}))
-    grid = []
+    used = []
     for n in counts:
         for seed in seeds:
             for method in methods:
-                row = have.get((method, seed, n))
-                if row is None:
+                if (method, seed, n) not in have:
                     raise HypError(f"{config.classifiers} has no finished cell for {method}, seed "
                                    f"{seed}, {n} room(s); run `hyp montezuma-classifier` for it first")
-                grid += [Cell(method, seed, n, tuple(row["rooms"]), i, row["classifier_run"],
-                              int(row["best_member"])) for i in ladders]
+                used.append(have[(method, seed, n)])
+    for row in used:
+        load_classifier_run(Path(row["folder"]) / row["classifier_run"])
     config = replace(config, methods=tuple(methods), seeds=tuple(seeds),
-                     room_counts=tuple(counts), ladders=tuple(ladders))
-    return config, grid, record
+                     room_counts=tuple(counts), ladders=scale.ladders)
+    return config, used
 
 
-def figure4_ladder(config: MontezumaPolicyConfig, grid: list[Cell]) -> int:
-    """The ladder of Figure 4: as configured, else the last one whose base room no cell
-    trained on (the demo: 14 -> 22), else the last ladder."""
-    ladders = list(config.ladders or ())
-    if config.figure4_ladder is not None:
-        return int(config.figure4_ladder)
-    trained = {r for c in grid for r in c.rooms}
+def grid_stages(config: MontezumaPolicyConfig, used: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The command's grid as one sweep stage (a spec entry): an option cell per classifier
+    cell in `used` and ladder."""
+    fixed = {k: v for k, v in jsonable(config).items() if k in ("scale", "steps", "executions",
+                                                                "max_episode_steps", "threads")}
+    folders = {Path(r["folder"]).parent for r in used}
+    assert len(folders) == 1, "the cells of one classifier experiment lie in one folder"
+    return [{"name": "cells", "type": "montezuma-policy", "over": ["classifier", "ladder"],
+             "axes": {"classifier": [Path(r["folder"]).name for r in used],
+                      "ladder": list(config.ladders or ())},
+             "key": "{classifier}-L{ladder}",
+             "params": {**fixed, "classifier": f"{folders.pop()}/{{classifier}}", "ladder": "{ladder}"}}]
+
+
+def figure4_ladder(rows: list[dict[str, Any]], chosen: int | None = None) -> int:
+    """The ladder of Figure 4 among the option cells `rows`: `chosen`, else the last one whose
+    base room no cell trained on (the demo: 14 -> 22), else the last ladder."""
+    if chosen is not None:
+        return int(chosen)
+    ladders = sorted({c["ladder"] for c in rows})
+    trained = {r for c in rows for r in c["rooms"]}
     unseen = [i for i in ladders if LADDERS[i].base_room not in trained]
     return (unseen or ladders)[-1]
 
@@ -272,102 +278,67 @@ def scored(runs: list[Execution], target_room: int) -> list[dict[str, Any]]:
     return rows
 
 
-def cell_seed(cell: Cell) -> int:
-    """The DQN's seed: the classifier seed and the ladder together, so cells differ."""
-    return 1000 * cell.seed + cell.ladder
+def cell_config(params: dict[str, Any], folder: Path) -> MontezumaPolicyConfig:
+    """One option cell's config: `params` name the `classifier` cell (its folder) and the
+    `ladder`, and the other MontezumaPolicyConfig settings."""
+    from hypcli.experiments.stages import make_config
+
+    params = dict(params)
+    classifier, ladder = params.pop("classifier", None), params.pop("ladder", None)
+    if not classifier or not isinstance(ladder, int) or isinstance(ladder, bool):
+        raise HypError("montezuma-policy: 'classifier' (a montezuma-classifier cell, e.g. "
+                       "{ref: classifiers}) and 'ladder' (an index into LADDERS) are required")
+    config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
+                         force=False, show_progress=False, classifiers=Path(classifier),
+                         ladders=(ladder,))
+    check_scale(config)
+    return config
 
 
-def run_cell(cell: Cell, classifiers: Path, scale: PolicyScale, dqn: DQNConfig, sim: MontezumaSim,
-             progress: OnProgress | None = None) -> dict[str, Any]:
-    """Train one option and execute it; the cell's record."""
-    import_pfrl().utils.set_random_seed(cell_seed(cell))
-    option, env = ladder_option(sim, cell.spec, Path(classifiers) / cell.classifier_run, cell.member,
-                                dqn, scale.arch, scale.max_episode_steps)
-    start = time.perf_counter()
-    runs = option.learn(env, scale.steps, whole_episodes=True, progress=progress)
-    summary = train_summary(option, runs, time.perf_counter() - start)
-    rows = scored(option.evaluate(env, scale.executions, EVAL_EPSILON, np.random.default_rng(cell_seed(cell))),
-                  cell.spec.base_room)
-    distances = np.array([r["distance"] for r in rows if r["fired"]], dtype=float)
-    mean = mean_termination_distance(rows)
-    return {"key": cell.key, "method": cell.method, "seed": cell.seed, "n_rooms": cell.n_rooms,
-            "rooms": list(cell.rooms), "ladder": cell.ladder, "top_room": cell.spec.top_room,
-            "top": list(cell.spec.top), "target_room": cell.spec.base_room,
-            "target_seen": cell.spec.base_room in cell.rooms, "member": cell.member,
-            "classifier_run": cell.classifier_run, **summary, "executions": rows,
-            "mean_distance": mean if math.isfinite(mean) else math.inf,
+def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
+    """Train the option of one classifier cell's best member from one ladder top and execute
+    it; the cell's run.json holds the record ("result"). Built under a temporary name, so a
+    killed cell leaves nothing."""
+    scale, dqn = check_scale(config), config.dqn()
+    [ladder] = scale.ladders
+    spec = LADDERS[ladder]
+    source = RunFolder(config.classifiers, CELL_FORMAT, CELL_VERSION, CELL_WHAT).read()
+    if source.get("status") != "complete":
+        raise HypError(f"{config.classifiers}: the classifier cell is not complete")
+    row = source["result"]
+    torch.set_num_threads(config.threads)
+    shared = {k: v for k, v in settings(config).items() if k not in (*GRID_KEYS, "classifiers")}
+    seed = 1000 * row["seed"] + ladder  # the classifier seed and the ladder together, so cells differ
+    with RunFolder.new(folder, OPTION_FORMAT, OPTION_VERSION, OPTION_WHAT,
+                       jsonable({**shared, "classifier": config.classifiers, "ladder": ladder}),
+                       staged=True) as cell:
+        import_pfrl().utils.set_random_seed(seed)
+        sim = MontezumaSim()
+        try:
+            option, env = ladder_option(sim, spec, Path(config.classifiers) / row["classifier_run"],
+                                        row["best_member"], dqn, scale.arch, scale.max_episode_steps)
+            start = time.perf_counter()
+            runs = option.learn(env, scale.steps, whole_episodes=True)
+            summary = train_summary(option, runs, time.perf_counter() - start)
+            rows = scored(option.evaluate(env, scale.executions, EVAL_EPSILON,
+                                          np.random.default_rng(seed)), spec.base_room)
+        finally:
+            sim.close()
+        distances = np.array([r["distance"] for r in rows if r["fired"]], dtype=float)
+        mean = mean_termination_distance(rows)
+        cell.complete(result={
+            "key": Path(folder).name, "method": row["method"], "seed": row["seed"],
+            "n_rooms": row["n_rooms"], "rooms": list(row["rooms"]), "ladder": ladder,
+            "top_room": spec.top_room, "top": list(spec.top), "target_room": spec.base_room,
+            "target_seen": spec.base_room in row["rooms"], "member": row["best_member"],
+            "classifier_run": str(Path(config.classifiers) / row["classifier_run"]), **summary,
+            "executions": rows, "mean_distance": mean if math.isfinite(mean) else math.inf,
             "unscored": int(np.sum(~np.isfinite(distances))),
             "fired_fraction": float(np.mean([r["fired"] for r in rows])),
             "died_fraction": float(np.mean([r["died"] for r in rows])),
             "in_target_fraction": float(np.mean([r["in_target_room"] for r in rows])),
-            "torch_threads": torch.get_num_threads()}
-
-
-def estimate_seconds(config: MontezumaPolicyConfig, cells: list[Cell], sim: MontezumaSim) -> float:
-    """Time a short learning run (with updates) and a few greedy steps on this machine's load,
-    and extrapolate to the pending cells (executions are counted at the full episode cap)."""
-    scale, dqn = config.resolved_scale(), config.dqn()
-    probe_steps = min(200, scale.steps)
-    probe = replace(dqn, replay_start_size=min(dqn.replay_start_size, 64))
-    option, env = ladder_option(sim, cells[0].spec, Path(config.classifiers) / cells[0].classifier_run,
-                                cells[0].member, probe, scale.arch, scale.max_episode_steps)
-    start = time.perf_counter()
-    option.learn(env, probe_steps, whole_episodes=True)
-    learn = (time.perf_counter() - start) / probe_steps
-    start = time.perf_counter()
-    [run] = option.evaluate(env, 1, 0.0, np.random.default_rng(0))
-    act = (time.perf_counter() - start) / run.steps
-    per_cell = scale.steps * learn + scale.executions * scale.max_episode_steps * act + 1.0
-    return len(cells) * per_cell
-
-
-def run_montezuma_policy(config: MontezumaPolicyConfig) -> Path:
-    """Run (or continue) the policy experiment; returns the run folder.
-
-    Finished cells are kept and skipped, so an interrupted run continues where it stopped.
-    Results and Figures 3 and 4 are rewritten at the end.
-    """
-    from hypcli.experiments.plots_montezuma import figure3, figure4
-
-    config, grid, classifier_record = check_config(config)
-    torch.set_num_threads(config.threads)
-    experiment = RunFolder.open(config.out, EXPERIMENT_FORMAT, EXPERIMENT_VERSION, WHAT,
-                                settings(config), force=config.force, may_differ=GRID_KEYS)
-    experiment.write(classifier_experiment={k: classifier_record.get(k) for k in ("config", "provenance")})
-    scale, dqn = config.resolved_scale(), config.dqn()
-    pending = [c for c in grid if experiment.cell(c.key, cell_identity(c)) is None]
-    sim = MontezumaSim()
-    try:
-        if pending:
-            seconds = estimate_seconds(config, pending, sim)
-            console.print(f"{len(pending)} of {len(grid)} options to train ({len(grid) - len(pending)} "
-                          f"done), {scale.steps} steps and {scale.executions} executions each: "
-                          f"estimated {format_seconds(seconds)} at {config.threads} torch thread(s)")
-            with progress_bar(config.show_progress) as progress:
-                overall = progress.add_task("montezuma options", total=len(pending))
-                steps_task = progress.add_task("steps", total=scale.steps)
-                for cell in pending:
-                    progress.update(overall, info=f"{cell.method} seed {cell.seed}, {cell.n_rooms} "
-                                                  f"room(s), ladder {cell.spec.top_room}->"
-                                                  f"{cell.spec.base_room}")
-                    progress.reset(steps_task, total=scale.steps)
-                    experiment.save_cell(cell.key, run_cell(cell, config.classifiers, scale, dqn, sim,
-                                                     bar_progress(progress, steps_task)))
-                    progress.update(overall, advance=1)
-        rows = [r for r in (experiment.cell(c.key, cell_identity(c)) for c in grid) if r]
-        write_results(config, rows)
-        out = experiment.path
-        figure3(out / "results.json", out / "figure3.png")
-        figure4(out / "results.json", out / "figure4.png", figure4_ladder(config, grid), sim=sim)
-    finally:
-        sim.close()
-    experiment.complete()
-    return experiment.path
-
-
-def cell_identity(cell: Cell) -> dict[str, Any]:
-    """What a stored cell must match to count as this cell's result."""
-    return {"classifier_run": cell.classifier_run, "member": cell.member}
+            "torch_threads": torch.get_num_threads(), "settings": shared})
+    return Path(folder)
 
 
 # -- results --------------------------------------------------------------------------------
@@ -413,14 +384,9 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return summary
 
 
-def write_results(config: MontezumaPolicyConfig, rows: list[dict[str, Any]]) -> None:
-    """terminations.csv, results.csv and results.json of the finished cells."""
-    out = Path(config.out)
+def write_results(out: Path, rows: list[dict[str, Any]]) -> None:
+    """terminations.csv and results.csv of the finished cells."""
     write_csv(out / "results.csv", CELL_COLUMNS, [{**r, "rooms": " ".join(map(str, r["rooms"]))} for r in rows])
     write_csv(out / "terminations.csv", TERMINATION_COLUMNS,
               [{**{k: r[k] for k in ("method", "seed", "n_rooms", "ladder", "target_room")}, **e}
                for r in rows for e in r["executions"]])
-    write_json(out / "results.json", {
-        "format": EXPERIMENT_FORMAT, "version": EXPERIMENT_VERSION, "seeds": list(config.seeds or ()),
-        "methods": list(config.methods or ()), "settings": settings(config), "cells": rows,
-        "summary": summarize(rows), "provenance": provenance()})

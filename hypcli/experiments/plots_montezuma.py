@@ -1,5 +1,5 @@
-"""Figure 2 of the paper from `hyp montezuma-classifier` results, Figures 3 and 4 from
-`hyp montezuma-policy` results.
+"""Figure 2 of the paper from Montezuma classifier cells, Figures 3 and 4 from option cells
+(the results that `montezuma_classifier.read_cells` returns, pooled however the caller likes).
 
 Best-member accuracy against the number of training rooms, mean ± std over seeds, one line per
 method, with the one-room point marked. Left: balanced accuracy (chance is 0.5 whatever the
@@ -9,7 +9,6 @@ evaluation data is mostly negatives, so plain accuracy near that line is chance 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -28,30 +27,24 @@ LABEL = {"divdis": "DivDis ensemble (best member)", "standard": "standard ensemb
          "cnn": "single CNN", "dbat": "D-BAT ensemble (best member)"}
 
 
-def read_results(path: Path, command: str) -> dict[str, Any]:
-    """results.json of `hyp COMMAND` (montezuma-classifier or montezuma-policy), checked
-    enough to plot."""
-    try:
-        record = json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        raise HypError(f"{path}: missing or not valid JSON") from None
-    if not isinstance(record, dict) or \
-            record.get("format") != f"hypcli.experiments.{command.replace('-', '_')}":
-        raise HypError(f"{path}: not the results of `hyp {command}`")
-    if not record.get("summary"):
-        raise HypError(f"{path}: no finished cells to plot")
-    return record
+def _some(rows: list[dict[str, Any]], figure: str) -> dict[str, Any]:
+    """The settings the cells share (of the first), refusing an empty figure."""
+    if not rows:
+        raise HypError(f"no finished cells to plot {figure} from")
+    return rows[0]["settings"]
 
 
-def figure2(results: Path, out: Path) -> Path:
-    """Draw Figure 2 to the PNG `out` and return its path."""
-    record = read_results(results, "montezuma-classifier")
-    summary = record["summary"]
-    rooms = record["settings"]["rooms"]
+def figure2(rows: list[dict[str, Any]], out: Path) -> Path:
+    """Draw Figure 2 of classifier cells `rows` to the PNG `out` and return its path."""
+    from hypcli.experiments.montezuma_classifier import summarize
+
+    settings = _some(rows, "Figure 2")
+    summary = summarize(rows)
+    rooms = settings["rooms"]
+    majority = 1.0 - rows[0]["eval_positives"] / rows[0]["eval_states"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     panels = (("best_balanced_accuracy", "best-member balanced accuracy", 0.5, "chance"),
-              ("best_accuracy", "best-member accuracy", float(record["majority_accuracy"]),
-               "always negative"))
+              ("best_accuracy", "best-member accuracy", majority, "always negative"))
     for ax, (metric, ylabel, chance, chance_label) in zip(axes, panels):
         lows, highs = [chance], [chance]
         for method in STYLE:
@@ -87,20 +80,22 @@ def figure2(results: Path, out: Path) -> Path:
     seeds = max(e["seeds"] for e in summary)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
-    fig.suptitle(f"ClimbDownLadder, evaluated on all {len(record['settings']['eval_rooms'])} "
-                 f"ladder rooms ({record['settings']['scale']} scale, mean ± std over "
+    fig.suptitle(f"ClimbDownLadder, evaluated on all {len(settings['eval_rooms'])} "
+                 f"ladder rooms ({settings['scale']} scale, mean ± std over "
                  f"{seeds} seed(s))", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     return save_png(fig, out, dpi=120)
 
 
-def figure3(results: Path, out: Path) -> Path:
+def figure3(rows: list[dict[str, Any]], out: Path) -> Path:
     """Figure 3: left, the mean Manhattan distance from each of the options' own terminations
     to the nearest true ladder base against the number of training rooms (mean ± std over the
     seeds with a termination); right, the fraction of executions that terminated at all, which
     says how much each distance stands on."""
-    record = read_results(results, "montezuma-policy")
-    summary = record["summary"]
+    from hypcli.experiments.montezuma_policy import summarize
+
+    settings = _some(rows, "Figure 3")
+    summary = summarize(rows)
     fig, (ax, rate_ax) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
     for method in ("cnn", "standard", "divdis"):
         points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
@@ -124,15 +119,15 @@ def figure3(results: Path, out: Path) -> Path:
         a.grid(alpha=0.3)
     ax.legend(fontsize=8)
     seeds = max(e["seeds"] for e in summary)
-    settings = record["settings"]
     fig.suptitle(f"ClimbDownLadder options, {settings['executions']} executions each, "
-                 f"{len(settings['ladders'])} ladder top(s) ({settings['scale']} scale, "
+                 f"{len({r['ladder'] for r in rows})} ladder top(s) ({settings['scale']} scale, "
                  f"{settings['steps']:,} steps per option, mean ± std over {seeds} seed(s))", fontsize=9)
     fig.tight_layout()
     return save_png(fig, out, dpi=120)
 
 
-def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, sim: Any = None) -> Path:
+def figure4(rows: list[dict[str, Any]], out: Path, ladder: int, n_rooms: int | None = None,
+            sim: Any = None) -> Path:
     """Figure 4: where the options of one ladder stopped, on the images of its top room and
     (a row below, when it differs) its base room; one column per method, for `n_rooms`
     training rooms (default: the most of the run). True ladder bases are marked; the title of
@@ -141,10 +136,9 @@ def figure4(results: Path, out: Path, ladder: int, n_rooms: int | None = None, s
     from hypcli.envs.ladders import LADDER_BASES, LADDERS, mean_termination_distance
     from hypcli.envs.montezuma import ram_to_pixel, room_background
 
-    record = read_results(results, "montezuma-policy")
-    cells = [c for c in record["cells"] if c["ladder"] == ladder]
+    cells = [c for c in rows if c["ladder"] == ladder]
     if not cells:
-        raise HypError(f"{results}: no option from ladder {ladder}, so Figure 4 has nothing to show")
+        raise HypError(f"no option from ladder {ladder}, so Figure 4 has nothing to show")
     n_rooms = n_rooms if n_rooms is not None else max(c["n_rooms"] for c in cells)
     cells = [c for c in cells if c["n_rooms"] == n_rooms]
     spec = LADDERS[ladder]

@@ -1,8 +1,8 @@
 """`hyp report RUNS --out DIR`: report.md, one row per claim of the paper, with the figures.
 
 Every record under RUNS is read: `hyp run-agent` folders (run.json, records.json,
-terminations.npz), the results.json of `hyp montezuma-classifier` and `hyp montezuma-policy`
-(pooled over folders with the same settings, e.g. one folder per seed), and the sweep records
+terminations.npz), the Montezuma classifier and option cells (of `hyp montezuma-classifier`,
+`hyp montezuma-policy` or a sweep; pooled over cells with the same settings), and the sweep records
 in RUNS/**/.sweep/ (spec, machine, budget, git commit). Each claim is checked against the
 numeric criteria below; a claim whose runs are missing is "not run".
 
@@ -47,8 +47,8 @@ MOST_TRUE = 0.8
 LEAST_TRUE = 0.5
 FIGURE6_SUBGOAL = "CollectRedKey"
 
-CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
-POLICY_FORMAT = "hypcli.experiments.montezuma_policy"
+CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier.cell"
+POLICY_FORMAT = "hypcli.experiments.montezuma_policy.cell"
 
 
 @dataclass
@@ -90,26 +90,22 @@ def agent_runs(root: Path) -> list[dict[str, Any]]:
 
 
 def pooled_results(root: Path, fmt_name: str) -> dict[str, Any] | None:
-    """The results.json records of one experiment under `root`, pooled over folders with the
-    same settings (the group with the most cells); None when there is none."""
-    groups: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
-    for path, record in find_records(root, "results.json", fmt_name):
-        settings = dict(record.get("settings", {}))
-        settings.pop("seeds", None)
-        settings.pop("classifiers", None)  # the policy's classifier folder differs per seed
-        groups.setdefault(json.dumps(settings, sort_keys=True), []).append((path, record))
+    """The cells of one Montezuma experiment (classifier or option cells of format `fmt_name`)
+    under `root`, pooled over folders with the same settings (the group with the most cells);
+    None when there is none."""
+    from hypcli.experiments.montezuma_classifier import read_cells
+
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for cell in read_cells(root, fmt_name):
+        groups.setdefault(json.dumps(cell["settings"], sort_keys=True), []).append(cell)
     if not groups:
         return None
-    group = max(groups.values(), key=lambda g: sum(len(r["cells"]) for _, r in g))
+    group = max(groups.values(), key=len)
     cells: dict[tuple, dict[str, Any]] = {}
-    for _, record in group:
-        for cell in record["cells"]:
-            cells.setdefault((cell["method"], cell["seed"], cell["n_rooms"], cell.get("ladder")), cell)
-    merged = dict(group[0][1])
-    merged["cells"] = list(cells.values())
-    merged["seeds"] = sorted({c["seed"] for c in merged["cells"]})
-    merged["folders"] = [str(p.parent) for p, _ in group]
-    return merged
+    for cell in group:
+        cells.setdefault((cell["method"], cell["seed"], cell["n_rooms"], cell.get("ladder")), cell)
+    return {"cells": list(cells.values()), "settings": group[0]["settings"],
+            "folders": sorted({str(Path(c["folder"]).parent) for c in group})}
 
 
 def sweep_records(root: Path) -> list[dict[str, Any]]:
@@ -319,26 +315,20 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
 def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict[str, Any] | None,
              policy: dict[str, Any] | None) -> list[tuple[str, str]]:
     """Draw (or copy) the figures into `out`; returns (caption, file name) pairs."""
-    from hypcli.experiments.montezuma_classifier import summarize as summarize_classifier
-    from hypcli.experiments.montezuma_policy import summarize as summarize_policy
+    from hypcli.experiments.montezuma_policy import figure4_ladder
     from hypcli.experiments.plots import make_figures
-    from hypcli.experiments.plots_montezuma import figure2, figure3
+    from hypcli.experiments.plots_montezuma import figure2, figure3, figure4
 
     shown = []
     if classifier is not None:
-        merged = {**classifier, "summary": summarize_classifier(classifier["cells"])}
-        write_json(out / "montezuma-classifier-results.json", merged)
-        figure2(out / "montezuma-classifier-results.json", out / "figure2.png")
+        figure2(classifier["cells"], out / "figure2.png")
         shown.append(("Figure 2: best-member accuracy against training rooms", "figure2.png"))
     if policy is not None:
-        merged = {**policy, "summary": summarize_policy(policy["cells"])}
-        write_json(out / "montezuma-policy-results.json", merged)
-        figure3(out / "montezuma-policy-results.json", out / "figure3.png")
+        figure3(policy["cells"], out / "figure3.png")
         shown.append(("Figure 3: termination distance against training rooms", "figure3.png"))
-        fig4 = [Path(f) / "figure4.png" for f in policy["folders"] if (Path(f) / "figure4.png").is_file()]
-        if fig4:
-            shutil.copyfile(fig4[0], out / "figure4.png")
-            shown.append((f"Figure 4: termination positions ({fig4[0].parent.name})", "figure4.png"))
+        ladder = figure4_ladder(policy["cells"])
+        figure4(policy["cells"], out / "figure4.png", ladder)
+        shown.append((f"Figure 4: termination positions (ladder {ladder})", "figure4.png"))
     if runs:
         paths, _ = make_figures(root, out)
         for path in paths:
@@ -409,8 +399,8 @@ def write_report(root: Path, out: Path) -> Path:
     lines += [f"- {r.claim}: {r.criterion}" for r in rows]
     lines += ["", "Figure 5's measure is the final mean reward (last 10% of episodes) of each run; "
               "Figure 6's is the fraction of a hypothesis's terminations (executions it ended "
-              "by firing; option timeouts left out) that came where its subgoal truly holds. Montezuma numbers pool the cells of every results.json with "
-              "the same settings (seeds as separate folders).", ""]
+              "by firing; option timeouts left out) that came where its subgoal truly holds. Montezuma numbers pool every classifier or option "
+              "cell with the same settings.", ""]
     for caption, name in figures:
         lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
     path = out / "report.md"

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hypcli.errors import HypError
+from hypcli.provenance import jsonable
 
 Inputs = dict[str, tuple[str, dict[str, Any]]]
 
@@ -321,91 +322,113 @@ def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
 
 # -- Montezuma ----------------------------------------------------------------------------------------
 
-def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, check_config
+def _build_collect_montezuma(params: dict[str, Any], folder: Path) -> Any:
+    from hypcli.data.collect_montezuma import resolve_rooms
+    from hypcli.experiments.montezuma_classifier import collect_config
 
-    config = make_config(MontezumaClassifierConfig, params, "montezuma-classifier", out=folder,
-                         force=False, show_progress=False)
-    return check_config(config)
-
-
-def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.montezuma_classifier import (MontezumaClassifierConfig,
-                                                         run_montezuma_classifier)
-
-    return Path(run_montezuma_classifier(_rebuild(MontezumaClassifierConfig, config)))
-
-
-def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> float:
-    from hypcli.classifiers import resolve_config
-    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
-                                                         dataset_states)
-
-    cfg = _rebuild(MontezumaClassifierConfig, config)
-    scale = cfg.resolved_scale()
-    preset = resolve_config("montezuma", arch=scale.arch, members=cfg.members)
-    rate = RATES[f"classifier_member_samples_per_s_{'nature' if scale.arch == 'nature' else 'small'}"]
-    collected = dataset_states(cfg)
-    seconds = sum(collected.values()) / RATES["montezuma_collect_states_per_s"]
-    eval_states = collected["eval"]
-    steps = cfg.room_steps()
-    per_room = collected["train"] / sum(len(step) for step in steps)
-    for n in cfg.counts():
-        states = per_room * sum(len(step) for step in steps[:n])
-        steps_per_epoch = math.ceil(states / preset.batch_size)
-        epochs = scale.cell_epochs(int(states), preset.batch_size)
-        for method in cfg.methods:
-            k = 1 if method == "cnn" else preset.members
-            passes = 2 if method in UNLABELED_METHODS else 1
-            seconds += len(cfg.seeds) * (epochs * steps_per_epoch * preset.batch_size * k * passes
-                                         + eval_states * k) / rate
-    return seconds
-
-
-def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
-
-    config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
-                         force=False, show_progress=False)
-    config.resolved_scale()
+    allowed = {"scale", "dataset", "rooms"}
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise HypError(f"collect-montezuma: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
+    if "dataset" not in params:
+        raise HypError("collect-montezuma: 'dataset' (train, eval, unlabeled or confirm) is required")
+    rooms = {"rooms": tuple(params["rooms"])} if params.get("rooms") is not None else {}
+    config = collect_config(str(params.get("scale", "demo")), str(params["dataset"]),
+                            folder / "data.h5", **rooms)
+    resolve_rooms(config.rooms, config.unlabeled)
     return config
 
 
-def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_montezuma_policy
+def _run_collect_montezuma(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
 
-    return Path(run_montezuma_policy(_rebuild(MontezumaPolicyConfig, config)))
+    return Path(collect_montezuma(_rebuild(MontezumaCollectConfig, config), show_progress=False).path)
+
+
+def _montezuma_states(config: dict[str, Any]) -> int:
+    from hypcli.data.collect_montezuma import MontezumaCollectConfig, max_states
+
+    collect = _rebuild(MontezumaCollectConfig, config)
+    return max_states(collect.rooms, collect)
+
+
+def _estimate_collect_montezuma(config: dict[str, Any], inputs: Inputs) -> float:
+    return _montezuma_states(config) / RATES["montezuma_collect_states_per_s"]
+
+
+def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
+    from hypcli.experiments.montezuma_classifier import cell_config
+
+    return cell_config(params, folder)
+
+
+def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, run_cell
+
+    return run_cell(_rebuild(MontezumaClassifierConfig, config), folder)
+
+
+def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> float:
+    """Training on the rooms of the cell's steps (their share of the training collection's
+    states) and scoring on the evaluation set."""
+    from hypcli.classifiers import resolve_config
+    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
+                                                         collect_config)
+
+    cfg = _rebuild(MontezumaClassifierConfig, config)
+    scale = cfg.resolved_scale()
+    [method], [n_rooms] = cfg.methods, cfg.counts()
+    preset = resolve_config("montezuma", arch=scale.arch, members=cfg.members)
+    rate = RATES[f"classifier_member_samples_per_s_{'nature' if scale.arch == 'nature' else 'small'}"]
+    steps = cfg.room_steps()
+    collected = {name: _montezuma_states(jsonable(collect_config(cfg.scale, name, Path(name), cfg.rooms)))
+                 for name in ("train", "eval")}
+    states = collected["train"] / sum(len(step) for step in steps) \
+        * sum(len(step) for step in steps[:n_rooms])
+    epochs = scale.cell_epochs(int(states), preset.batch_size)
+    k = 1 if method == "cnn" else preset.members
+    passes = 2 if method in UNLABELED_METHODS else 1
+    return (epochs * math.ceil(states / preset.batch_size) * preset.batch_size * k * passes
+            + collected["eval"] * k) / rate
+
+
+def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
+    from hypcli.experiments.montezuma_policy import cell_config
+
+    return cell_config(params, folder)
+
+
+def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_cell
+
+    return run_cell(_rebuild(MontezumaPolicyConfig, config), folder)
 
 
 def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
-    from hypcli.envs.ladders import LADDERS, PAPER_ROOM_STEPS
-    from hypcli.experiments.montezuma_policy import METHODS, MontezumaPolicyConfig
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
 
-    cfg = _rebuild(MontezumaPolicyConfig, config)
-    scale = cfg.resolved_scale()
-    seeds = len(cfg.seeds or scale.seeds or (0, 1, 2))
-    counts = len(scale.room_counts or PAPER_ROOM_STEPS)
-    ladders = len(scale.ladders if scale.ladders is not None else LADDERS)
-    options = len(cfg.methods or METHODS) * seeds * counts * ladders
-    steps = scale.steps + scale.executions * scale.max_episode_steps
-    return options * steps / RATES["montezuma_option_steps_per_s"]
+    scale = _rebuild(MontezumaPolicyConfig, config).resolved_scale()
+    return (scale.steps + scale.executions * scale.max_episode_steps) \
+        / RATES["montezuma_option_steps_per_s"]
 
 
 def _build_montezuma_diversity(params: dict[str, Any], folder: Path) -> dict[str, Any]:
-    unknown = sorted(set(params) - {"runs"})
+    unknown = sorted(set(params) - {"runs", "confirm"})
     if unknown:
-        raise HypError(f"montezuma-diversity: unknown parameter '{unknown[0]}' (known: runs)")
+        raise HypError(f"montezuma-diversity: unknown parameter '{unknown[0]}' (known: confirm, runs)")
     runs = params.get("runs")
-    if not runs:
+    if not runs or not params.get("confirm"):
         raise HypError("montezuma-diversity: 'runs' (the classifier stages, e.g. "
-                       "[{ref: divdis, as: folder}, ...]) is required")
-    return {"runs": [str(r) for r in (runs if isinstance(runs, list) else [runs])]}
+                       "[{ref: divdis, as: folder}, ...]) and 'confirm' (a fresh evaluation set, "
+                       "{ref: data, where: {dataset: confirm}}) are required")
+    return {"runs": [str(r) for r in (runs if isinstance(runs, list) else [runs])],
+            "confirm": str(params["confirm"])}
 
 
 def _run_montezuma_diversity(config: dict[str, Any], folder: Path) -> Path:
     from hypcli.experiments.montezuma_diversity import write_study
 
-    return write_study([Path(r) for r in config["runs"]], folder)
+    return write_study([Path(r) for r in config["runs"]], folder, Path(config["confirm"]))
 
 
 # -- the report -------------------------------------------------------------------------------------
@@ -441,12 +464,15 @@ STAGE_TYPES: dict[str, StageType] = {s.name: s for s in (
               _build_eval_classifiers, _run_eval_classifiers, _seconds(30.0)),
     StageType("plot-minigrid", "hyp plot: Figures 5 and 6 from the agent runs",
               _build_plot_minigrid, _run_plot_minigrid, _seconds(10.0), aggregate=True),
-    StageType("montezuma-classifier", "hyp montezuma-classifier: Figure 2",
-              _build_montezuma_classifier, _run_montezuma_classifier,
-              _estimate_montezuma_classifier, resumable=True),
-    StageType("montezuma-policy", "hyp montezuma-policy: Figures 3 and 4",
-              _build_montezuma_policy, _run_montezuma_policy, _estimate_montezuma_policy,
-              resumable=True),
+    StageType("collect-montezuma", "hyp collect montezuma: one of the classifier experiment's "
+              "datasets (data.h5)", _build_collect_montezuma, _run_collect_montezuma,
+              _estimate_collect_montezuma),
+    StageType("montezuma-classifier", "one classifier of Figure 2: a method and seed after n room "
+              "steps, scored on all ladder rooms", _build_montezuma_classifier,
+              _run_montezuma_classifier, _estimate_montezuma_classifier, resumable=True),
+    StageType("montezuma-policy", "one option of Figures 3 and 4: a classifier cell's best member "
+              "from one ladder top", _build_montezuma_policy, _run_montezuma_policy,
+              _estimate_montezuma_policy),
     StageType("montezuma-diversity", "the diversity study: best member against cnn per setting",
               _build_montezuma_diversity, _run_montezuma_diversity, _seconds(600.0), aggregate=True),
     StageType("report", "hyp report: report.md, each claim of the paper checked",

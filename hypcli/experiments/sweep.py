@@ -52,6 +52,7 @@ import re
 import shutil
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -61,8 +62,8 @@ import yaml
 
 from hypcli.errors import HypError
 from hypcli.experiments.stages import RATES, STAGE_TYPES, Inputs
-from hypcli.progress import format_seconds
-from hypcli.runfolder import is_complete
+from hypcli.progress import console, format_seconds, progress_bar
+from hypcli.runfolder import RunFolder, is_complete
 from hypcli.provenance import jsonable, provenance, write_json, write_text
 
 SPEC_KEYS = {"name", "description", "runs", "vars", "axes", "stages"}
@@ -293,7 +294,8 @@ def _cell_key(stage: Stage, values: dict[str, Any]) -> str:
 
 
 def _output_path(stage_type: str, folder: Path) -> Path:
-    names = {"collect-minigrid": "data.h5", "eval-classifiers": "eval.json", "report": "report.md"}
+    names = {"collect-minigrid": "data.h5", "collect-montezuma": "data.h5",
+             "eval-classifiers": "eval.json", "report": "report.md"}
     return folder / names[stage_type] if stage_type in names else folder
 
 
@@ -399,7 +401,8 @@ def execute_cell(job: dict[str, Any], tracker: Any, *inputs: Any) -> dict[str, A
     """Run one cell (in a Ray worker): prepare its folder, call the stage, write its markers.
 
     A resumable stage continues a folder left by a killed run of the same config; any other
-    folder the cell owns is cleared first. `inputs` are the upstream cells' results: Ray runs
+    folder the sweep started for the cell is cleared first, and a folder it did not start (no
+    started-marker: a run made by hand, say) is refused, never deleted. `inputs` are the upstream cells' results: Ray runs
     this only once they exist.
     """
     import torch
@@ -407,7 +410,7 @@ def execute_cell(job: dict[str, Any], tracker: Any, *inputs: Any) -> dict[str, A
     del inputs
     if tracker is not None:
         tracker.start.remote(job["id"])
-    torch.set_num_threads(1)
+    torch.set_num_threads(job.get("threads", 1))
     if Path(job["cwd"]).is_dir():
         os.chdir(job["cwd"])
     stage = STAGE_TYPES[job["type"]]
@@ -417,6 +420,10 @@ def execute_cell(job: dict[str, Any], tracker: Any, *inputs: Any) -> dict[str, A
         same = json.loads(started.read_text()).get("digest") == job["digest"]
     except (OSError, ValueError):
         same = False
+    if folder.is_dir() and any(folder.iterdir()) and not stage.aggregate \
+            and not started.is_file():
+        raise HypError(f"{folder} holds something this sweep did not start; move it away or "
+                       f"delete it, then run the sweep again")
     done.unlink(missing_ok=True)
     if folder.exists() and not stage.aggregate and not (stage.resumable and same):
         shutil.rmtree(folder)
@@ -433,8 +440,70 @@ def execute_cell(job: dict[str, Any], tracker: Any, *inputs: Any) -> dict[str, A
     return result
 
 
+def _job(cell: Cell, runs: Path, threads: int = 1) -> dict[str, Any]:
+    return {"id": cell.id, "type": cell.stage.type, "config": cell.config, "folder": str(cell.folder),
+            "runs": str(runs), "digest": cell.digest, "cwd": os.getcwd(), "threads": threads}
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+# -- running in this process: the experiment commands -------------------------------------------
+
+def run_here(spec: Spec, threads: int = 1, show_progress: bool = True, label: str = "cells") -> list[Cell]:
+    """Run the unfinished cells of `spec` in this process, one after another: the same stage
+    functions, markers and resume as `hyp sweep`, without Ray. Returns the plan."""
+    cells = plan(spec)
+    pending = [c for c in cells if not is_done(c, spec.runs)]
+    console.print(f"{len(pending)} of {len(cells)} cells to run ({len(cells) - len(pending)} done): "
+                  f"estimated {format_seconds(sum(c.estimate for c in pending))}")
+    with progress_bar(show_progress) as progress:
+        task = progress.add_task(label, total=len(pending))
+        for cell in pending:
+            progress.update(task, info=cell.id)
+            execute_cell(_job(cell, spec.runs, threads), None)
+            progress.update(task, advance=1)
+    return cells
+
+
+def _relocate_markers(built: Spec, final: Spec) -> None:
+    """Give the markers of `built`'s cells the digests the same cells have at `final`'s runs
+    folder (their configs name their folders), so a run built beside its final place resumes
+    there."""
+    moved = {c.id: c.digest for c in plan(final)}
+    for cell in plan(built):
+        for kind in ("started", "done"):
+            path = marker(built.runs, cell.id, kind)
+            if path.is_file():
+                write_json(path, {**json.loads(path.read_text()), "digest": moved[cell.id]})
+
+
+def run_experiment(run: RunFolder, settings: dict[str, Any], stages: list[dict[str, Any]], *, force: bool,
+                   finish: Callable[[Path, list[Cell]], None], may_differ: tuple[str, ...] = (),
+                   threads: int = 1, show_progress: bool = True, label: str = "cells") -> Path:
+    """An experiment command's folder, made of stage cells: run.json (format, status, the
+    settings), the cells' folders, the sweep's markers, and what `finish(folder, cells)` writes
+    from the finished cells.
+
+    A folder with the same settings (but for `may_differ`) continues where it stopped. With
+    `force` the new run is built beside the old one and replaces it only when complete, so a
+    kill leaves the old run as it was.
+    """
+    def spec(runs: Path) -> Spec:
+        return parse_spec(yaml.safe_dump({"name": run.out.name, "stages": stages}), run.what, runs)
+
+    if force and run.out.is_dir() and any(run.out.iterdir()):
+        with RunFolder.new(run.out, run.format, run.version, run.what, settings, force=True) as new:
+            finish(new.path, run_here(spec(new.path.resolve()), threads, show_progress, label))
+            _relocate_markers(spec(new.path.resolve()), spec(run.out.resolve()))
+            new.complete()
+        return run.out
+    opened = RunFolder.open(run.out, run.format, run.version, run.what, settings,
+                            may_differ=may_differ)
+    finish(opened.path, run_here(spec(opened.path.resolve()), threads, show_progress, label))
+    opened.complete()
+    return opened.path
 
 
 # -- running ----------------------------------------------------------------------------------------
@@ -530,7 +599,6 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     runs = spec.runs
     remote = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=True)(execute_cell)
     tracker = _tracker_class().remote()
-    cwd = os.getcwd()
     status: dict[int, str] = {}
     seconds: dict[int, float] = {}
     errors: dict[int, str] = {}
@@ -544,8 +612,7 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     record = _SweepRecord(spec, cells, ray_start)
 
     def submit(cell: Cell) -> None:
-        job = {"id": cell.id, "type": cell.stage.type, "config": cell.config,
-               "folder": str(cell.folder), "runs": str(runs), "digest": cell.digest, "cwd": cwd}
+        job = _job(cell, runs)
         upstream = [refs[d] for d in cell.deps if d in refs and status.get(d) != "failed"]
         refs[cell.index] = remote.remote(job, tracker, *upstream)
         status[cell.index] = "queued"
