@@ -1,18 +1,29 @@
 # Montezuma Figure 2 at the diversity study's scale: 5 seeds, the small CNN, 300 gradient steps
 # per cell, the demo's data density, every one of the authors' seven room steps.
 # Run: hyp sweep montezuma-fig2-study   (--dry-run lists the cells and their cost)
-# One folder per seed, so seeds run in parallel; the report pools them.
+# One cell per dataset, classifier and option, so cells run in parallel; the report pools them.
 name: montezuma-fig2-study
 runs: runs/montezuma-study
 vars:
   scale: study
 axes:
   seed: [0, 1, 2, 3, 4]
+  method: [cnn, standard, divdis]
+  n_rooms: [1, 2, 3, 4, 5, 6, 7]
 stages:
-  - name: classifiers         # Figure 2: ladder rooms added in the authors' seven steps
+  - name: data                # the three datasets, collected once and shared by every cell
+    type: collect-montezuma
+    over: [dataset]
+    axes: {dataset: [train, eval, unlabeled]}
+    key: "{dataset}"
+    params: {scale: "{scale}", dataset: "{dataset}"}
+  - name: classifiers         # Figure 2: one classifier per room step count, seed and method
     type: montezuma-classifier
-    over: [seed]
-    key: "s{seed}"
-    params: {scale: "{scale}", seeds: ["{seed}"]}
+    over: [n_rooms, seed, method]
+    key: "n{n_rooms}-{method}-s{seed}"
+    params: {scale: "{scale}", method: "{method}", seed: "{seed}", n_rooms: "{n_rooms}",
+             train: {ref: data, where: {dataset: train}},
+             eval: {ref: data, where: {dataset: eval}},
+             unlabeled: {ref: data, where: {dataset: unlabeled}}}
   - name: report
     type: report

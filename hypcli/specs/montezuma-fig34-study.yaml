@@ -2,23 +2,36 @@
 # montezuma-fig2-study ran): 5,000 DQN steps per option, 20 executions, ladders 0, 5 and 11,
 # room counts 1, 4 and 7, 5 seeds.
 # Run: hyp sweep montezuma-fig34-study   (--dry-run lists the cells and their cost)
-# One folder per seed, so seeds run in parallel; the report pools them.
+# One cell per dataset, classifier and option, so cells run in parallel; the report pools them.
 name: montezuma-fig34-study
 runs: runs/montezuma-study
 vars:
   scale: study
 axes:
   seed: [0, 1, 2, 3, 4]
+  method: [cnn, standard, divdis]
+  n_rooms: [1, 2, 3, 4, 5, 6, 7]
+  ladder: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
 stages:
-  - name: classifiers         # Figure 2: ladder rooms added in the authors' seven steps
+  - name: data                # the three datasets, collected once and shared by every cell
+    type: collect-montezuma
+    over: [dataset]
+    axes: {dataset: [train, eval, unlabeled]}
+    key: "{dataset}"
+    params: {scale: "{scale}", dataset: "{dataset}"}
+  - name: classifiers         # Figure 2: one classifier per room step count, seed and method
     type: montezuma-classifier
-    over: [seed]
-    key: "s{seed}"
-    params: {scale: "{scale}", seeds: ["{seed}"]}
+    over: [n_rooms, seed, method]
+    key: "n{n_rooms}-{method}-s{seed}"
+    params: {scale: "{scale}", method: "{method}", seed: "{seed}", n_rooms: "{n_rooms}",
+             train: {ref: data, where: {dataset: train}},
+             eval: {ref: data, where: {dataset: eval}},
+             unlabeled: {ref: data, where: {dataset: unlabeled}}}
   - name: policy              # Figures 3 and 4: an option per ladder top and best member
     type: montezuma-policy
-    over: [seed]
-    key: "s{seed}"
-    params: {scale: "{scale}", seeds: ["{seed}"], classifiers: {ref: classifiers}}
+    over: [n_rooms, seed, method, ladder]
+    axes: {n_rooms: [1, 4, 7], ladder: [0, 5, 11]}
+    key: "n{n_rooms}-{method}-s{seed}-L{ladder}"
+    params: {scale: "{scale}", ladder: "{ladder}", classifier: {ref: classifiers}}
   - name: report
     type: report
