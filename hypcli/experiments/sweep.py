@@ -63,7 +63,7 @@ import yaml
 from hypcli.errors import HypError
 from hypcli.experiments.stages import RATES, STAGE_TYPES, Inputs
 from hypcli.progress import console, format_seconds, progress_bar
-from hypcli.runfolder import RunFolder, is_complete
+from hypcli.runfolder import RunFolder, is_complete, remove_stale_temps
 from hypcli.provenance import jsonable, provenance, write_json, write_text
 
 SPEC_KEYS = {"name", "description", "runs", "vars", "axes", "stages"}
@@ -499,6 +499,7 @@ def run_experiment(run: RunFolder, settings: dict[str, Any], stages: list[dict[s
             _relocate_markers(spec(new.path.resolve()), spec(run.out.resolve()))
             new.complete()
         return run.out
+    remove_stale_temps(run.out)  # what a killed --force left beside the run
     opened = RunFolder.open(run.out, run.format, run.version, run.what, settings,
                             may_differ=may_differ)
     finish(opened.path, run_here(spec(opened.path.resolve()), threads, show_progress, label))

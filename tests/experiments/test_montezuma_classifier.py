@@ -17,9 +17,10 @@ import pytest
 
 from hypcli.errors import HypError
 from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
+from hypcli.experiments.montezuma import run_montezuma_classifier
 from hypcli.experiments.montezuma_classifier import (SCALES, MontezumaClassifierConfig, _classifier_config,
-                                                     check_config, collect_data, grid, member_scores,
-                                                     run_montezuma_classifier, training_data)
+                                                     check_config, grid_stages, member_scores,
+                                                     open_data, read_cells, training_data)
 
 TINY = dict(scale="demo", seeds=(0,), rooms=(1, 0), epochs=1, members=2, show_progress=False)
 
@@ -31,7 +32,11 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _cells(folder: Path) -> dict[str, dict]:
-    return {p.stem: json.loads(p.read_text()) for p in sorted((folder / "cells").glob("*.json"))}
+    return {cell["key"]: cell for cell in read_cells(folder / "cells")}
+
+
+def _data(folder: Path) -> dict[str, Path]:
+    return {name: folder / "data" / name / "data.h5" for name in ("train", "eval", "unlabeled")}
 
 
 def test_tiny_run_writes_csv_json_and_figure(tiny_run: Path) -> None:
@@ -42,38 +47,39 @@ def test_tiny_run_writes_csv_json_and_figure(tiny_run: Path) -> None:
         assert 0.0 <= float(row["best_balanced_accuracy"]) <= 1.0
         assert int(row["k"]) == (1 if row["method"] == "cnn" else 2)
     assert {r["rooms"] for r in rows} == {"1", "1 0"}
-    record = json.loads((tiny_run / "results.json").read_text())
-    assert record["provenance"]["git_commit"] and record["settings"]["rooms"] == [[1], [0]]
-    assert record["settings"]["classifier"]["lr"] == 5e-4  # the Montezuma preset
-    assert record["settings"]["classifier"]["diversity_weight"] == 3e-4
-    assert len(record["summary"]) == 6 and all(e["seeds"] == 1 for e in record["summary"])
-    cell = record["cells"][0]
+    cells = _cells(tiny_run)
+    settings = cells["n1-cnn-s0"]["settings"]
+    assert json.loads((tiny_run / "run.json").read_text())["provenance"]["git_commit"]
+    assert settings["rooms"] == [[1], [0]]
+    assert settings["classifier"]["lr"] == 5e-4  # the Montezuma preset
+    assert settings["classifier"]["diversity_weight"] == 3e-4
+    assert len(cells) == 6 and all(c["seed"] == 0 for c in cells.values())
+    cell = cells["n1-cnn-s0"]
     # scored on every ladder room of the evaluation set, trained rooms and unseen rooms alike
-    assert set(cell["best_member_room_accuracy"]) == {str(r) for r in record["settings"]["eval_rooms"]}
+    assert set(cell["best_member_room_accuracy"]) == {str(r) for r in settings["eval_rooms"]}
     assert cell["eval_unseen_states"] < cell["eval_states"]
     assert (tiny_run / "figure2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # divdis saw unlabeled states of every room but the training rooms, and never room 1
-    data = json.loads((tiny_run / "classifiers" / "n1-divdis-s0" / "data.json").read_text())
+    data = json.loads((tiny_run / "cells" / "n1-divdis-s0" / "classifier" / "data.json").read_text())
     unlabeled = [d for d in data["datasets"] if d["used_as"] == "unlabeled"][0]
     assert 1 not in unlabeled["rooms"] and len(unlabeled["rooms"]) == 23
 
 
-def test_resume_skips_finished_cells(tiny_run: Path, tmp_path: Path) -> None:
-    copy = tmp_path / "run"
-    shutil.copytree(tiny_run, copy)
+def test_resume_skips_finished_cells(tiny_run: Path) -> None:
+    copy = tiny_run  # in place: the cells' configs name their folders, so a copy starts over
     before = _cells(copy)
-    stamps = {p: p.stat().st_mtime_ns for p in (copy / "classifiers").rglob("model.pt")
-              if p.parent.name != "n2-standard-s0"}
+    stamps = {p: p.stat().st_mtime_ns for p in (copy / "cells").rglob("model.pt")
+              if "n2-standard-s0" not in p.parts}
     # one cell lost: only it is trained again, and it comes out the same (deterministic)
-    (copy / "cells" / "n2-standard-s0.json").unlink()
-    shutil.rmtree(copy / "classifiers" / "n2-standard-s0")
+    shutil.rmtree(copy / "cells" / "n2-standard-s0")
     run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **TINY))
     after = _cells(copy)
     for key in before:
         for field in ("best_balanced_accuracy", "member_accuracy", "best_member"):
             assert after[key][field] == before[key][field], (key, field)
     changed = [p for p, t in stamps.items() if p.stat().st_mtime_ns != t]
-    assert len(stamps) == 5 and changed == [] and (copy / "classifiers" / "n2-standard-s0" / "model.pt").is_file()
+    assert len(stamps) == 5 and changed == []
+    assert (copy / "cells" / "n2-standard-s0" / "classifier" / "model.pt").is_file()
     # nothing left to do: no training, no collection
     start = time.perf_counter()
     run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **TINY))
@@ -83,20 +89,22 @@ def test_resume_skips_finished_cells(tiny_run: Path, tmp_path: Path) -> None:
         run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **{**TINY, "epochs": 2}))
 
 
-def test_classifier_run_of_the_wrong_domain_is_one_line(tiny_run: Path, tmp_path: Path) -> None:
+def test_classifier_run_of_the_wrong_domain_is_one_line(tmp_path: Path) -> None:
     from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
 
     copy = tmp_path / "run"
-    shutil.copytree(tiny_run, copy)
-    (copy / "cells" / "n1-cnn-s0.json").unlink()
+    one = {**TINY, "methods": ("cnn",), "room_counts": (1,)}
+    run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **one))
+    record = json.loads((copy / "cells" / "n1-cnn-s0" / "run.json").read_text())
+    (copy / "cells" / "n1-cnn-s0" / "run.json").write_text(json.dumps({**record, "status": "training"}))
     rng = np.random.default_rng(0)
     frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
     labels = np.array([[0], [1]] * 4, dtype=np.int8)
     train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
                       TrainingData(frames, labels, ("CollectRedKey",)),
-                      copy / "classifiers" / "n1-cnn-s0", force=True, show_progress=False)
+                      copy / "cells" / "n1-cnn-s0" / "classifier", force=True, show_progress=False)
     with pytest.raises(HypError) as info:
-        run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **TINY))
+        run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **one))
     message = str(info.value)
     assert "minigrid" in message and "montezuma" in message and "\n" not in message
 
@@ -158,10 +166,15 @@ def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None
 def test_room_steps_and_counts_give_the_cells() -> None:
     config = check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), [0, 4, 10]), room_counts=(3, 1),
                                                     seeds=(0,), methods=("dbat", "cnn")))
-    cells = grid(config)
-    assert [(c.n_rooms, c.method, c.rooms, c.added) for c in cells] == [
-        (1, "cnn", (1,), (1,)), (1, "dbat", (1,), (1,)),
-        (3, "cnn", (1, 2, 6, 0, 4, 10), (0, 4, 10)), (3, "dbat", (1, 2, 6, 0, 4, 10), (0, 4, 10))]
+    from hypcli.experiments.sweep import parse_spec, plan
+    import yaml
+
+    spec = parse_spec(yaml.safe_dump({"stages": grid_stages(config)}), "test", Path("/tmp/unused"))
+    cells = [c for c in plan(spec) if c.stage.name == "cells"]
+    assert [c.key for c in cells] == ["n1-cnn-s0", "n1-dbat-s0", "n3-cnn-s0", "n3-dbat-s0"]
+    assert [(c.config["methods"], c.config["room_counts"]) for c in cells] == [
+        (["cnn"], [1]), (["dbat"], [1]), (["cnn"], [3]), (["dbat"], [3])]
+    assert {c.config["data"]["train"] for c in cells} == {"/tmp/unused/data/train/data.h5"}
     for counts in ((0,), (4,), (1, 1)):
         with pytest.raises(HypError, match="give distinct step counts from 1 to 3"):
             check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), (0, 4, 10)), room_counts=counts))
@@ -175,9 +188,10 @@ def test_weights_reach_the_classifier_and_dbat_sees_unlabeled_rooms(tiny_run: Pa
     classifier = _classifier_config(config, "divdis", 0, 1)
     assert (classifier.diversity_weight, classifier.marginal_weight, classifier.members) == (0.5, 1.0, 2)
     assert _classifier_config(check_config(MontezumaClassifierConfig()), "divdis", 0, 1).diversity_weight == 3e-4
-    data = training_data(collect_data(config), [1], "dbat")
+    datasets = open_data(config, _data(tiny_run))
+    data = training_data(datasets, [1], "dbat")
     assert data.unlabeled is not None and data.records[1]["rooms"] == [r for r in range(24) if r != 1]
-    assert training_data(collect_data(config), [1], "standard").unlabeled is None
+    assert training_data(datasets, [1], "standard").unlabeled is None
     with pytest.raises(HypError, match="diversity_weight must be a finite number >= 0"):
         check_config(MontezumaClassifierConfig(diversity_weight=-1.0))
 
@@ -189,3 +203,31 @@ def test_cli_reads_grouped_room_steps() -> None:
     assert format_room_steps(PAPER_ROOM_STEPS) == "1,2+6,0+4+10,3+9,7+13+21,5+11+19,14+22"
     with pytest.raises(HypError, match="cannot read rooms '1,2\\+x'"):
         parse_room_steps("1,2+x")
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_killed_force_leaves_the_old_run_byte_identical(tiny_run: Path) -> None:
+    """Last in the module: a SIGKILL during --force, while the new run trains beside the old
+    one, leaves the old complete run as it was, and the next run clears what was left."""
+    import signal
+
+    from hypcli.experiments.montezuma_classifier import read_experiment
+
+    before = _tree(tiny_run)
+    proc = subprocess.Popen([sys.executable, "-m", "hypcli", "montezuma-classifier", "--out", str(tiny_run),
+                             "--seeds", "0", "--rooms", "1,0", "--epochs", "1", "--members", "2",
+                             "--force", "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not list(tiny_run.parent.glob("run.tmp-*/cells/*/classifier")) and time.time() < deadline:
+        assert proc.poll() is None, "the forced run ended before it was killed"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert _tree(tiny_run) == before
+    assert len(read_experiment(tiny_run)) == 6
+    run_montezuma_classifier(MontezumaClassifierConfig(out=tiny_run, **TINY))  # all done: a quick pass
+    assert not list(tiny_run.parent.glob("run.tmp-*")) and _cells(tiny_run).keys() == {
+        f"n{n}-{m}-s0" for n in (1, 2) for m in ("cnn", "standard", "divdis")}
