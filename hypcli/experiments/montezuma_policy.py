@@ -211,7 +211,10 @@ def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, 
                                    f"{seed}, {n} room(s); run `hyp montezuma-classifier` for it first")
                 used.append(have[(method, seed, n)])
     for row in used:
-        load_classifier_run(Path(row["folder"]) / row["classifier_run"])
+        path = Path(row["folder"]) / row["classifier_run"]
+        if load_classifier_run(path).domain != "montezuma":
+            raise HypError(f"{path}: a classifier run for domain {load_classifier_run(path).domain}, "
+                           f"the options need montezuma (ClimbDownLadder)")
     config = replace(config, methods=tuple(methods), seeds=tuple(seeds),
                      room_counts=tuple(counts), ladders=scale.ladders)
     return config, used

@@ -17,8 +17,10 @@ import pytest
 from hypcli.envs.ladders import termination_distance
 from hypcli.errors import HypError
 from hypcli.experiments import montezuma_policy
-from hypcli.experiments.montezuma_policy import (SCALES, MontezumaPolicyConfig, PolicyScale,
-                                                 run_montezuma_policy)
+from hypcli.experiments.montezuma import run_montezuma_policy
+from hypcli.experiments.montezuma_classifier import read_cells
+from hypcli.experiments.montezuma_policy import (OPTION_FORMAT, SCALES, MontezumaPolicyConfig,
+                                                 PolicyScale, summarize)
 
 # 80 DQN steps (updates from step 32), 3 executions of at most 12 steps, two ladders:
 # room 1's left ladder and 14 -> 22 (room 22 is never trained on: Figure 4's room).
@@ -48,16 +50,18 @@ def classifier_experiment(tmp_path_factory: pytest.TempPathFactory, ladder_climb
     obs, y = ladder_climb
     assert 0 < y.sum() < len(y)
     _write(folder / "run.json", {"format": "hypcli.experiments.montezuma_classifier",
-                                 "schema_version": 3, "status": "complete", "config": {"rooms": [1]}})
+                                 "schema_version": 4, "status": "complete", "config": {"rooms": [1]}})
     for method in ("cnn", "divdis"):
         cfg = resolve_config("montezuma", method=method, arch="small", epochs=1,
                              members=None if method == "cnn" else 2, subgoals=("ClimbDownLadder",))
         data = TrainingData(obs, y, ("ClimbDownLadder",), obs if method == "divdis" else None)
-        train_classifiers(cfg, data, folder / "classifiers" / f"n1-{method}-s0", show_progress=False)
-        _write(folder / "cells" / f"n1-{method}-s0.json",
-               {"key": f"n1-{method}-s0", "method": method, "seed": 0, "n_rooms": 1, "rooms": [1],
-                "best_member": 1 if method == "divdis" else 0,
-                "classifier_run": f"classifiers/n1-{method}-s0"})
+        cell = folder / "cells" / f"n1-{method}-s0"
+        train_classifiers(cfg, data, cell / "classifier", show_progress=False)
+        _write(cell / "run.json", {
+            "format": "hypcli.experiments.montezuma_classifier.cell", "schema_version": 1,
+            "status": "complete", "result": {
+                "key": f"n1-{method}-s0", "method": method, "seed": 0, "n_rooms": 1, "rooms": [1],
+                "best_member": 1 if method == "divdis" else 0, "classifier_run": "classifier"}})
     return folder
 
 
@@ -87,14 +91,15 @@ def test_tiny_run_writes_csv_json_and_figures(tiny_run: Path) -> None:
         assert (stop["in_target_room"] == "True") == expected.in_target_room
         assert 1 <= int(stop["steps"]) <= 12
         assert not (stop["fired"] == "True" and stop["died"] == "True")
-    record = json.loads((tiny_run / "results.json").read_text())
-    assert record["provenance"]["git_commit"] and record["settings"]["steps"] == 80
-    assert record["settings"]["dqn"]["epsilon_decay_steps"] == 100
-    for cell in record["cells"]:
+    cells = read_cells(tiny_run / "cells", OPTION_FORMAT)
+    assert json.loads((tiny_run / "run.json").read_text())["provenance"]["git_commit"]
+    assert all(c["settings"]["steps"] == 80 for c in cells)
+    assert cells[0]["settings"]["dqn"]["epsilon_decay_steps"] == 100
+    for cell in cells:
         assert cell["train_steps"] >= 80 and cell["dqn_updates"] > 0
         assert cell["target_room"] == (1 if cell["ladder"] == 0 else 22)
         assert cell["target_seen"] == (cell["ladder"] == 0)
-    summary = {(e["method"], e["n_rooms"]): e for e in record["summary"]}
+    summary = {(e["method"], e["n_rooms"]): e for e in summarize(cells)}
     assert set(summary) == {("cnn", 1), ("divdis", 1)}
     for (method, _), entry in summary.items():
         own = [s for s in stops if s["method"] == method and s["fired"] == "True"]
@@ -127,19 +132,18 @@ def test_distance_counts_only_the_options_own_terminations() -> None:
     assert math.isclose(entry["fired_fraction"], 3 / 9)
 
 
-def test_resume_redoes_only_missing_cells_and_is_deterministic(tiny_run: Path, tmp_path: Path,
+def test_resume_redoes_only_missing_cells_and_is_deterministic(tiny_run: Path,
                                                                classifier_experiment: Path) -> None:
-    copy = tmp_path / "run"
-    shutil.copytree(tiny_run, copy)
-    lost = copy / "cells" / "n1-divdis-s0-L0.json"
-    before = json.loads(lost.read_text())
-    lost.unlink()
-    stamps = {p: p.stat().st_mtime_ns for p in (copy / "cells").glob("*.json")}
+    copy = tiny_run  # in place: the cells' configs name their folders, so a copy starts over
+    lost = copy / "cells" / "n1-divdis-s0-L0"
+    before = json.loads((lost / "run.json").read_text())["result"]
+    shutil.rmtree(lost)
+    stamps = {p: p.stat().st_mtime_ns for p in (copy / "cells").glob("*/run.json")}
     run_montezuma_policy(_config(classifier_experiment, copy))
-    after = json.loads(lost.read_text())
+    after = json.loads((lost / "run.json").read_text())["result"]
     assert after["executions"] == before["executions"]
     assert after["train_episodes"] == before["train_episodes"]
-    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+    assert len(stamps) == 3 and all(p.stat().st_mtime_ns == t for p, t in stamps.items())
     with pytest.raises(HypError, match="executions"):
         run_montezuma_policy(MontezumaPolicyConfig(classifiers=classifier_experiment, out=copy,
                                                    scale="tiny", executions=5, show_progress=False))
@@ -167,12 +171,26 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: P
     # or as the run behind a cell of a classifier experiment
     copy = tmp_path / "mzc"
     shutil.copytree(classifier_experiment, copy)
-    shutil.rmtree(copy / "classifiers" / "n1-cnn-s0")
-    shutil.copytree(minigrid, copy / "classifiers" / "n1-cnn-s0")
+    shutil.rmtree(copy / "cells" / "n1-cnn-s0" / "classifier")
+    shutil.copytree(minigrid, copy / "cells" / "n1-cnn-s0" / "classifier")
     with pytest.raises(HypError) as info:
         run_montezuma_policy(_config(copy, tmp_path / "q"))
     message = str(info.value)
     assert "minigrid" in message and "montezuma" in message and "\n" not in message
+    assert not (tmp_path / "q").exists()
+
+
+def test_a_damaged_classifier_is_refused_before_anything_is_written(classifier_experiment: Path,
+                                                                     tmp_path: Path) -> None:
+    copy = tmp_path / "mzc"
+    shutil.copytree(classifier_experiment, copy)
+    (copy / "cells" / "n1-divdis-s0" / "classifier" / "model.pt").write_bytes(b"not a model")
+    result = hyp("montezuma-policy", "--classifiers", str(copy), "--out", str(tmp_path / "p"),
+                 "--seeds", "0", "--quiet")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "model.pt" in lines[0] or "damaged" in lines[0], result.stderr
+    assert not (tmp_path / "p").exists()
 
 
 def test_bad_input_is_one_line(classifier_experiment: Path, tmp_path: Path) -> None:
@@ -193,11 +211,10 @@ def test_bad_input_is_one_line(classifier_experiment: Path, tmp_path: Path) -> N
 
 
 def test_figure4_shows_a_ladder_whose_base_room_was_never_trained_on() -> None:
-    cell = montezuma_policy.Cell("cnn", 0, 1, (1,), 0, "classifiers/x", 0)
-    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(11, 0)), [cell]) == 11
-    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(0,)), [cell]) == 0
-    assert montezuma_policy.figure4_ladder(MontezumaPolicyConfig(ladders=(11, 0), figure4_ladder=0),
-                                           [cell]) == 0
+    rows = [{"ladder": 11, "rooms": [1]}, {"ladder": 0, "rooms": [1]}]
+    assert montezuma_policy.figure4_ladder(rows) == 11
+    assert montezuma_policy.figure4_ladder(rows[1:]) == 0
+    assert montezuma_policy.figure4_ladder(rows, chosen=0) == 0
 
 
 def test_scales_follow_the_paper() -> None:
@@ -207,3 +224,29 @@ def test_scales_follow_the_paper() -> None:
     demo = SCALES["demo"]
     assert demo.epsilon_decay_steps * 3 == pytest.approx(demo.steps * 4, abs=3)
     assert montezuma_policy.MontezumaPolicyConfig(scale="paper").dqn().epsilon_decay_steps == 400_000
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_killed_force_leaves_the_old_run_byte_identical(tiny_run: Path, classifier_experiment: Path) -> None:
+    """A SIGKILL during --force, once the new run's first option cell started beside the old
+    run, leaves the old complete run as it was."""
+    import signal
+    import time
+
+    before = _tree(tiny_run)
+    proc = subprocess.Popen([sys.executable, "-m", "hypcli", "montezuma-policy", "--classifiers",
+                             str(classifier_experiment), "--out", str(tiny_run), "--scale", "paper",
+                             "--steps", "400", "--executions", "2", "--force", "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not list(tiny_run.parent.glob("run.tmp-*/.sweep/cells/*.started.json")) \
+            and time.time() < deadline:
+        assert proc.poll() is None, "the forced run ended before it was killed"
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert _tree(tiny_run) == before
+    assert len(read_cells(tiny_run / "cells", OPTION_FORMAT)) == 4
