@@ -38,25 +38,36 @@ def _train(folder: Path, frames: np.ndarray, labels: np.ndarray, members: int) -
 
 def _run(root: Path, name: str, methods: tuple[str, ...], weight: float, marginal: float,
          climb: tuple[np.ndarray, np.ndarray]) -> None:
-    """A classifier experiment's results.json with the VALUES above, and real tiny classifier
-    runs behind its cells: cnn cells share one single-member run, the others one 2-member run
-    (seed s chooses member s % 2)."""
-    cells = [{"method": m, "seed": s, "n_rooms": n, "added_rooms": [1],
+    """A stage of classifier cells with the VALUES above, and real tiny classifier runs behind
+    them: cnn cells share one single-member run, the others one 2-member run (seed s chooses
+    member s % 2)."""
+    cells = [{"key": f"n{n}-{m}-s{s}", "method": m, "seed": s, "n_rooms": n, "added_rooms": [1],
               "best_balanced_accuracy": VALUES[(m, s)] if n == 1 else 0.9,
-              "classifier_run": "classifiers/cnn" if m == "cnn" else "classifiers/pair",
-              "best_member": 0 if m == "cnn" else s % 2}
+              "classifier_run": "../cnn" if m == "cnn" else "../pair",
+              "best_member": 0 if m == "cnn" else s % 2, "eval_states": 10, "eval_positives": 2,
+              "settings": {"scale": "study", "rooms": [[1]] * 7, "eval_rooms": [1],
+                           "classifier": {"diversity_weight": weight, "marginal_weight": marginal}}}
              for m in methods for s in (0, 1, 2) for n in (1, 7) if n == 1 or s < 2]
+    folder = root / name
     for cell in cells:
         cell["best_accuracy"] = cell["unseen_best_balanced_accuracy"] = cell["best_balanced_accuracy"]
-    folder = root / name
+        (folder / cell["key"]).mkdir(parents=True)
+        (folder / cell["key"] / "run.json").write_text(json.dumps({
+            "format": "hypcli.experiments.montezuma_classifier.cell", "schema_version": 1,
+            "status": "complete", "result": cell}))
     for run, members in (("cnn", 1), ("pair", 2)):
-        if any(c["classifier_run"] == f"classifiers/{run}" for c in cells):
-            _train(folder / "classifiers" / run, *climb, members)
-    (folder / "results.json").write_text(json.dumps({
-        "format": "hypcli.experiments.montezuma_classifier", "cells": cells, "majority_accuracy": 0.8,
-        "settings": {"scale": "study", "rooms": [[1]] * 7, "eval_rooms": [1],
-                     "collection": {"eval": {**TINY_EVAL, "seed": 1}},
-                     "classifier": {"diversity_weight": weight, "marginal_weight": marginal}}}))
+        if any(c["classifier_run"] == f"../{run}" for c in cells):
+            _train(folder / run, *climb, members)
+
+
+@pytest.fixture(scope="module")
+def confirm_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh labeled set of room 1 as `collect-montezuma` writes the confirm dataset."""
+    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
+
+    out = tmp_path_factory.mktemp("confirm") / "data.h5"
+    return collect_montezuma(MontezumaCollectConfig(rooms=[1], out=out, seed=CONFIRM_SEED, **TINY_EVAL),
+                             show_progress=False).path
 
 
 @pytest.fixture(scope="module")
@@ -65,13 +76,13 @@ def study_runs(tmp_path_factory: pytest.TempPathFactory, ladder_climb) -> Path:
     _run(root, "baselines", ("cnn", "standard"), 3e-4, 0.0, ladder_climb)
     _run(root, "divdis/w1-m1", ("divdis",), 1.0, 1.0, ladder_climb)
     (root / "other").mkdir()
-    (root / "other" / "results.json").write_text('{"format": "something else"}')
+    (root / "other" / "run.json").write_text('{"format": "something else"}')
     return root
 
 
 def test_table_means_advantages_and_best(study_runs: Path) -> None:
     cells, sources = read_cells([study_runs])
-    assert len(sources) == 2  # the other format is skipped
+    assert len(sources) == len(cells) == 15  # the other format is skipped
     rows = {(r["setting"], r["n_rooms"]): r for r in diversity_table(cells)}
     assert set(rows) == {("cnn", 1), ("standard", 1), ("divdis, weight 1, marginal 1", 1),
                          ("cnn", 7), ("standard", 7), ("divdis, weight 1, marginal 1", 7)}
@@ -110,12 +121,11 @@ def test_confirm_scores_each_chosen_member_on_the_fresh_set(study_runs: Path, la
     assert np.isnan(rows[("divdis, weight 1, marginal 1", 7)]["confirmed_mean"])
 
 
-def test_study_files_and_report_row(study_runs: Path, tmp_path: Path) -> None:
+def test_study_files_and_report_row(study_runs: Path, confirm_set: Path, tmp_path: Path) -> None:
     from hypcli.experiments.report import write_report
 
-    out = write_study([study_runs / "baselines", study_runs / "divdis"], tmp_path / "study")
-    fresh = open_dataset(out / "data" / "confirm.h5", load_observations=False)
-    assert json.loads(fresh.attrs["collection_config"])["seed"] == CONFIRM_SEED
+    out = write_study([study_runs / "baselines", study_runs / "divdis"], tmp_path / "study", confirm_set)
+    fresh = open_dataset(confirm_set, load_observations=False)
     assert set(np.unique(fresh.state["room"])) == {1}
     rows = list(csv.DictReader((out / "diversity.csv").open()))
     assert len(rows) == 6 and rows[0]["n_rooms"] == "1" and rows[0]["confirmed_mean"] != "nan"
@@ -134,10 +144,19 @@ def test_study_files_and_report_row(study_runs: Path, tmp_path: Path) -> None:
     assert (tmp_path / "report" / "diversity.png").is_file()
 
 
-def test_no_results_is_one_line(tmp_path: Path) -> None:
+def test_no_results_is_one_line(tmp_path: Path, study_runs: Path) -> None:
     from hypcli.experiments.stages import STAGE_TYPES
 
-    with pytest.raises(HypError, match="no `hyp montezuma-classifier` results under"):
+    with pytest.raises(HypError, match="no Montezuma classifier cells under"):
         read_cells([tmp_path])
     with pytest.raises(HypError, match="montezuma-diversity: 'runs'"):
         STAGE_TYPES["montezuma-diversity"].build({}, tmp_path)
+    with pytest.raises(HypError, match="not a confirm set"):
+        write_study([study_runs / "baselines"], tmp_path / "study", _training_set(tmp_path))
+
+
+def _training_set(tmp_path: Path) -> Path:
+    from hypcli.data.collect_montezuma import MontezumaCollectConfig, collect_montezuma
+
+    return collect_montezuma(MontezumaCollectConfig(rooms=[1], out=tmp_path / "train.h5", seed=0,
+                                                    **TINY_EVAL), show_progress=False).path
