@@ -51,31 +51,32 @@ def _agents(root: Path, finals: dict[str, float], most: float, least: float, tim
                        final + 0.01 * seed, most, least, timeouts)
 
 
+def _cell(folder: Path, fmt: str, result: dict) -> None:
+    folder.mkdir(parents=True)
+    (folder / "run.json").write_text(json.dumps({"format": fmt, "schema_version": 1,
+                                                 "status": "complete", "result": result}))
+
+
 def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: dict[str, float]) -> None:
-    """results.json of the two Montezuma experiments, one folder per seed: best-member
-    balanced accuracy (at 1 room, at 2 rooms) and termination distance at one room."""
+    """The cells of the two Montezuma experiments: best-member balanced accuracy (at 1 room, at
+    2 rooms) and termination distance at one room, for seeds 0-2."""
+    settings = {"scale": "demo", "rooms": [[1], [0]], "eval_rooms": [1, 0],
+                "classifier": {"diversity_weight": 3e-4, "marginal_weight": 0.0}}
     for seed in (0, 1, 2):
-        cells = [{"method": m, "seed": seed, "n_rooms": n, "added_rooms": [1],
-                  "best_balanced_accuracy": acc[n - 1] + 0.005 * seed,
-                  "best_accuracy": acc[n - 1], "unseen_best_balanced_accuracy": acc[n - 1]}
-                 for m, acc in accuracy.items() for n in (1, 2)]
-        folder = root / "classifiers" / f"s{seed}"
-        folder.mkdir(parents=True)
-        (folder / "results.json").write_text(json.dumps({
-            "format": "hypcli.experiments.montezuma_classifier", "seeds": [seed],
-            "settings": {"scale": "demo", "rooms": [[1], [0]], "eval_rooms": [1, 0],
-                         "classifier": {"diversity_weight": 3e-4, "marginal_weight": 0.0}},
-            "majority_accuracy": 0.8, "cells": cells}))
-        pcells = [{"method": m, "seed": seed, "n_rooms": 1, "ladder": 0, "rooms": [1],
-                   "executions": [{"distance": d + seed, "fired": True, "in_target_room": True}
-                                  for _ in range(4)]} for m, d in distance.items()]
-        folder = root / "policy" / f"s{seed}"
-        folder.mkdir(parents=True)
-        (folder / "results.json").write_text(json.dumps({
-            "format": "hypcli.experiments.montezuma_policy", "seeds": [seed],
-            "settings": {"scale": "demo", "steps": 10, "executions": 4, "seeds": [seed], "ladders": [0],
-                         "classifiers": str(root / "classifiers" / f"s{seed}")},
-            "cells": pcells}))
+        for m, acc in accuracy.items():
+            for n in (1, 2):
+                _cell(root / "classifiers" / f"n{n}-{m}-s{seed}", "hypcli.experiments.montezuma_classifier.cell",
+                      {"key": f"n{n}-{m}-s{seed}", "method": m, "seed": seed, "n_rooms": n,
+                       "added_rooms": [[1], [0]][n - 1], "best_balanced_accuracy": acc[n - 1] + 0.005 * seed,
+                       "best_accuracy": acc[n - 1], "unseen_best_balanced_accuracy": acc[n - 1],
+                       "eval_states": 10, "eval_positives": 2, "settings": settings})
+        for m, d in distance.items():
+            _cell(root / "policy" / f"n1-{m}-s{seed}-L0", "hypcli.experiments.montezuma_policy.cell",
+                  {"key": f"n1-{m}-s{seed}-L0", "method": m, "seed": seed, "n_rooms": 1, "ladder": 0,
+                   "rooms": [1], "target_seen": True,
+                   "executions": [{"distance": d + seed, "fired": True, "in_target_room": True,
+                                   "room": 1, "x": 21, "y": 148} for _ in range(4)],
+                   "settings": {"scale": "demo", "steps": 10, "executions": 4}})
 
 
 def _verdicts(path: Path) -> dict[str, str]:
@@ -101,7 +102,7 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
     text = path.read_text()
     assert "(2 seeds, tasks 3,4; 2,000 env steps)" in text and "(3 seeds" in text
     assert "(best-member balanced accuracy, 3 seeds, diversity weight 0.0003, marginal weight 0)" in text
-    for figure in ("figure2.png", "figure3.png", "figure5.png", "figure6.png"):
+    for figure in ("figure2.png", "figure3.png", "figure4.png", "figure5.png", "figure6.png"):
         assert (tmp_path / "out" / figure).is_file() and f"]({figure})" in text
 
 
