@@ -253,28 +253,6 @@ class RunFolder:
     def complete(self, **fields: Any) -> None:
         self.write(COMPLETE, **fields)
 
-    def cell(self, key: str, expect: dict[str, Any]) -> dict[str, Any] | None:
-        """Finished cell `key` of a run made of cells (cells/KEY.json, whose "key" is `key`), if
-        its fields include `expect`; else None (missing, damaged or from other inputs: to redo)."""
-        try:
-            row = json.loads((self.path / "cells" / f"{key}.json").read_text())
-        except (OSError, ValueError):
-            return None
-        wanted = {"key": key, **expect}
-        return row if isinstance(row, dict) and all(row.get(k) == v for k, v in wanted.items()) else None
-
-    def cells(self) -> list[dict[str, Any]]:
-        """Every finished cell, by key."""
-        rows = []
-        for path in sorted((self.path / "cells").glob("*.json")):
-            rows.append(read_json(path, "cell record"))
-        return rows
-
-    def save_cell(self, key: str, row: dict[str, Any]) -> None:
-        from hypcli.provenance import write_json
-
-        write_json(self.path / "cells" / f"{key}.json", row)
-
     def _start(self, config: dict[str, Any]) -> None:
         from hypcli.provenance import provenance
 

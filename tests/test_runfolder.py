@@ -150,13 +150,12 @@ def test_open_continues_the_same_config_and_names_a_difference(tmp_path: Path) -
 
     out = tmp_path / "run"
     run = RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 1}, "seeds": [0]})
-    run.save_cell("c1", {"key": "c1", "rooms": [1]})
+    (out / "cell.json").write_text("{}")
     again = RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 1}, "seeds": [0, 1]},
                            may_differ=("seeds",))
-    assert again.cell("c1", {"rooms": [1]}) == {"key": "c1", "rooms": [1]}
-    assert again.cell("c1", {"rooms": [2]}) is None and again.cell("c2", {}) is None
+    assert (again.path / "cell.json").is_file()
     assert read_json(out / "run.json")["config"]["seeds"] == [0, 1]
     with pytest.raises(HypError, match=r"holds a run with a.b = 1, this one has 2"):
         RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 2}, "seeds": [0]})
     fresh = RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 2}}, force=True)
-    assert fresh.cells() == []
+    assert not (fresh.path / "cell.json").exists()

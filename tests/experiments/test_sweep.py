@@ -281,3 +281,28 @@ def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch
     assert loaded == [killed]  # continued, not started over
     assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
     assert stage.run(job("killed")["config"], killed) == killed  # complete: left as it is
+
+
+def test_a_cell_never_replaces_a_run_the_sweep_did_not_start(tmp_path) -> None:
+    """A complete run made by hand at a cell's folder is refused and left byte for byte; a
+    folder the sweep itself started for the cell is cleared and redone."""
+    from hypcli.errors import HypError
+    from hypcli.experiments.sweep import execute_cell
+
+    runs = tmp_path / "runs"
+    [cell] = [c for c in plan(load_spec(str(_spec_file(tmp_path, runs)))) if c.id == "data/s0"]
+    job = {"id": cell.id, "type": cell.stage.type, "config": cell.config, "folder": str(cell.folder),
+           "runs": str(runs), "digest": cell.digest, "cwd": str(tmp_path)}
+    cell.folder.mkdir(parents=True)
+    hand = {"stage": "run-agent", "status": "complete", "method": "flat-dqn"}
+    (cell.folder / "run.json").write_text(json.dumps(hand))
+    with pytest.raises(HypError, match="holds something this sweep did not start"):
+        execute_cell(job, None)
+    assert [p.name for p in cell.folder.iterdir()] == ["run.json"]
+    assert json.loads((cell.folder / "run.json").read_text()) == hand
+    assert not marker(runs, cell.id, "started").exists() and not marker(runs, cell.id, "done").exists()
+    marker(runs, cell.id, "started").parent.mkdir(parents=True)
+    marker(runs, cell.id, "started").write_text(json.dumps({"digest": "an older config"}))
+    execute_cell(job, None)  # the sweep's own leftover: replaced
+    assert (cell.folder / "data.h5").is_file() and not (cell.folder / "run.json").exists()
+    assert json.loads(marker(runs, cell.id, "done").read_text())["digest"] == cell.digest
