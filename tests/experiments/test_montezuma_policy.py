@@ -250,3 +250,12 @@ def test_killed_force_leaves_the_old_run_byte_identical(tiny_run: Path, classifi
     proc.wait()
     assert _tree(tiny_run) == before
     assert len(read_cells(tiny_run / "cells", OPTION_FORMAT)) == 4
+    # a --force that finishes replaces the run, and the new run resumes in place: nothing redone
+    forced = _config(classifier_experiment, tiny_run)
+    forced.force = True
+    run_montezuma_policy(forced)
+    assert not list(tiny_run.parent.glob("run.tmp-*"))
+    stamps = {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*/run.json")}
+    assert len(stamps) == 4
+    run_montezuma_policy(_config(classifier_experiment, tiny_run))
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
