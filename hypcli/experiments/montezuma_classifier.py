@@ -32,7 +32,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +44,7 @@ from hypcli.data.schema import SubgoalDataset, open_dataset
 from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
-from hypcli.provenance import find_records, jsonable, write_csv
+from hypcli.provenance import find_records, jsonable
 from hypcli.runfolder import COMPLETE, RECORD, RunFolder
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
@@ -366,7 +366,8 @@ def score_run(run: Any, eval_data: SubgoalDataset, train_rooms: list[int]) -> di
 def cell_config(params: dict[str, Any], folder: Path) -> MontezumaClassifierConfig:
     """The experiment config of one cell: `params` name one `method`, `seed` and `n_rooms`,
     the other MontezumaClassifierConfig settings, and the datasets (`train`, `eval`,
-    `unlabeled`), which go in `data` as paths."""
+    `unlabeled`), which go in `data` as paths. Its torch threads are its runner's (the sweep
+    gives each cell one; the command its --threads), so they are no part of the config."""
     from hypcli.experiments.stages import make_config
 
     params = dict(params)
@@ -380,7 +381,8 @@ def cell_config(params: dict[str, Any], folder: Path) -> MontezumaClassifierConf
                        "divdis and dbat")
     return check_config(make_config(
         MontezumaClassifierConfig, params, "montezuma-classifier", out=folder, force=False,
-        show_progress=False, data={name: str(path) for name, path in data.items() if path}, **cell))
+        show_progress=False, threads=1, data={name: str(path) for name, path in data.items() if path},
+        **cell))
 
 
 def run_cell(config: MontezumaClassifierConfig, folder: Path) -> Path:
@@ -388,9 +390,8 @@ def run_cell(config: MontezumaClassifierConfig, folder: Path) -> Path:
     on the evaluation set; the cell's record, run.json, holds the scores ("result")."""
     from hypcli.classifiers.train import continue_training
 
-    config = check_config(config)
+    config = replace(check_config(config), threads=torch.get_num_threads())
     [method], [seed], [n_rooms] = config.methods, config.seeds, config.counts()
-    torch.set_num_threads(config.threads)
     steps = config.room_steps()
     rooms = [r for step in steps[:n_rooms] for r in step]
     data = open_data(config, {name: Path(p) for name, p in config.data.items()})
@@ -431,7 +432,8 @@ def grid_stages(config: MontezumaClassifierConfig) -> list[dict[str, Any]]:
     """The command's grid as sweep stages (spec entries): the three datasets, then one cell per
     step count, seed and method (step count outermost)."""
     fixed = {k: v for k, v in jsonable(config).items()
-             if k not in ("out", "force", "show_progress", "seeds", "methods", "room_counts", "data")}
+             if k not in ("out", "force", "show_progress", "seeds", "methods", "room_counts", "data",
+                          "threads")}
     data = {name: {"ref": "data", "where": {"dataset": name}} for name in ("train", "eval", "unlabeled")}
     return [{"name": "data", "type": "collect-montezuma", "over": ["dataset"],
              "axes": {"dataset": ["train", "eval", "unlabeled"]}, "key": "{dataset}",

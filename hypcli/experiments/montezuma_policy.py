@@ -224,7 +224,7 @@ def grid_stages(config: MontezumaPolicyConfig, used: list[dict[str, Any]]) -> li
     """The command's grid as one sweep stage (a spec entry): an option cell per classifier
     cell in `used` and ladder."""
     fixed = {k: v for k, v in jsonable(config).items() if k in ("scale", "steps", "executions",
-                                                                "max_episode_steps", "threads")}
+                                                                "max_episode_steps")}
     folders = {Path(r["folder"]).parent for r in used}
     assert len(folders) == 1, "the cells of one classifier experiment lie in one folder"
     return [{"name": "cells", "type": "montezuma-policy", "over": ["classifier", "ladder"],
@@ -283,7 +283,8 @@ def scored(runs: list[Execution], target_room: int) -> list[dict[str, Any]]:
 
 def cell_config(params: dict[str, Any], folder: Path) -> MontezumaPolicyConfig:
     """One option cell's config: `params` name the `classifier` cell (its folder) and the
-    `ladder`, and the other MontezumaPolicyConfig settings."""
+    `ladder`, and the other MontezumaPolicyConfig settings. Its torch threads are its runner's
+    (the sweep gives each cell one; the command its --threads)."""
     from hypcli.experiments.stages import make_config
 
     params = dict(params)
@@ -292,7 +293,7 @@ def cell_config(params: dict[str, Any], folder: Path) -> MontezumaPolicyConfig:
         raise HypError("montezuma-policy: 'classifier' (a montezuma-classifier cell, e.g. "
                        "{ref: classifiers}) and 'ladder' (an index into LADDERS) are required")
     config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
-                         force=False, show_progress=False, classifiers=Path(classifier),
+                         force=False, show_progress=False, threads=1, classifiers=Path(classifier),
                          ladders=(ladder,))
     check_scale(config)
     return config
@@ -309,7 +310,6 @@ def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
     if source.get("status") != "complete":
         raise HypError(f"{config.classifiers}: the classifier cell is not complete")
     row = source["result"]
-    torch.set_num_threads(config.threads)
     shared = {k: v for k, v in settings(config).items() if k not in (*GRID_KEYS, "classifiers")}
     seed = 1000 * row["seed"] + ladder  # the classifier seed and the ladder together, so cells differ
     with RunFolder.new(folder, OPTION_FORMAT, OPTION_VERSION, OPTION_WHAT,
