@@ -34,8 +34,13 @@ Each cell runs as a Ray task with one CPU and one torch thread, calling the stag
 (hypcli.experiments.stages). Dependencies are Ray object refs, so a cell starts when its inputs
 exist, on any node. Markers in RUNS/.sweep/cells/ record each cell's resolved config: a cell
 whose done-marker matches its config (and whose inputs are unchanged) is skipped, so a killed
-sweep started again redoes only unfinished cells. A failing cell is retried once by Ray, then
-reported with its error; cells that need it are reported blocked, the others finish.
+sweep started again redoes only unfinished cells. A cell clears only a folder the sweep itself
+started for it: one that holds anything else (a run made by hand, say) is refused, never
+deleted. A failing cell is retried once by Ray, then reported with its error; cells that need
+it are reported blocked, the others finish.
+
+`run_experiment` runs a grid of cells the same way in this process, without Ray: the
+Montezuma commands are such grids (hypcli.experiments.montezuma).
 """
 
 from __future__ import annotations
