@@ -363,28 +363,6 @@ def score_run(run: Any, eval_data: SubgoalDataset, train_rooms: list[int]) -> di
 
 # -- one cell: the stage the sweep and the command run ---------------------------------------
 
-def cell_config(params: dict[str, Any], folder: Path) -> MontezumaClassifierConfig:
-    """The experiment config of one cell: `params` name one `method`, `seed` and `n_rooms`,
-    the other MontezumaClassifierConfig settings, and the datasets (`train`, `eval`,
-    `unlabeled`), which go in `data` as paths. Its torch threads are its runner's (the sweep
-    gives each cell one; the command its --threads), so they are no part of the config."""
-    from hypcli.experiments.stages import make_config
-
-    params = dict(params)
-    cell = {"methods": (params.pop("method", "divdis"),), "seeds": (params.pop("seed", 0),),
-            "room_counts": (params.pop("n_rooms", 1),)}
-    data = {name: params.pop(name, None) for name in ("train", "eval", "unlabeled")}
-    if not data["train"] or not data["eval"] or (cell["methods"][0] in UNLABELED_METHODS
-                                                 and not data["unlabeled"]):
-        raise HypError("montezuma-classifier: 'train' and 'eval' (collect-montezuma datasets, e.g. "
-                       "{ref: data, where: {dataset: train}}) are required, and 'unlabeled' for "
-                       "divdis and dbat")
-    return check_config(make_config(
-        MontezumaClassifierConfig, params, "montezuma-classifier", out=folder, force=False,
-        show_progress=False, threads=1, data={name: str(path) for name, path in data.items() if path},
-        **cell))
-
-
 def run_cell(config: MontezumaClassifierConfig, folder: Path) -> Path:
     """Train (or continue, or reopen) one cell's classifier in `folder`/classifier and score it
     on the evaluation set; the cell's record, run.json, holds the scores ("result")."""

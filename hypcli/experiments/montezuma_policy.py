@@ -281,24 +281,6 @@ def scored(runs: list[Execution], target_room: int) -> list[dict[str, Any]]:
     return rows
 
 
-def cell_config(params: dict[str, Any], folder: Path) -> MontezumaPolicyConfig:
-    """One option cell's config: `params` name the `classifier` cell (its folder) and the
-    `ladder`, and the other MontezumaPolicyConfig settings. Its torch threads are its runner's
-    (the sweep gives each cell one; the command its --threads)."""
-    from hypcli.experiments.stages import make_config
-
-    params = dict(params)
-    classifier, ladder = params.pop("classifier", None), params.pop("ladder", None)
-    if not classifier or not isinstance(ladder, int) or isinstance(ladder, bool):
-        raise HypError("montezuma-policy: 'classifier' (a montezuma-classifier cell, e.g. "
-                       "{ref: classifiers}) and 'ladder' (an index into LADDERS) are required")
-    config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
-                         force=False, show_progress=False, threads=1, classifiers=Path(classifier),
-                         ladders=(ladder,))
-    check_scale(config)
-    return config
-
-
 def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
     """Train the option of one classifier cell's best member from one ladder top and execute
     it; the cell's run.json holds the record ("result"). Built under a temporary name, so a

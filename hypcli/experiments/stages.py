@@ -357,9 +357,25 @@ def _estimate_collect_montezuma(config: dict[str, Any], inputs: Inputs) -> float
 
 
 def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.experiments.montezuma_classifier import cell_config
+    """One cell's MontezumaClassifierConfig: `params` name one `method`, `seed` and `n_rooms`,
+    the datasets (`train`, `eval`, `unlabeled`, kept in `data`) and other settings. Its torch
+    threads are its runner's (the sweep gives each cell one; the command its --threads)."""
+    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
+                                                         check_config)
 
-    return cell_config(params, folder)
+    params = dict(params)
+    cell = {"methods": (params.pop("method", "divdis"),), "seeds": (params.pop("seed", 0),),
+            "room_counts": (params.pop("n_rooms", 1),)}
+    data = {name: params.pop(name, None) for name in ("train", "eval", "unlabeled")}
+    if not data["train"] or not data["eval"] or (cell["methods"][0] in UNLABELED_METHODS
+                                                 and not data["unlabeled"]):
+        raise HypError("montezuma-classifier: 'train' and 'eval' (collect-montezuma datasets, e.g. "
+                       "{ref: data, where: {dataset: train}}) are required, and 'unlabeled' for "
+                       "divdis and dbat")
+    return check_config(make_config(
+        MontezumaClassifierConfig, params, "montezuma-classifier", out=folder, force=False,
+        show_progress=False, threads=1, data={name: str(path) for name, path in data.items() if path},
+        **cell))
 
 
 def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
@@ -393,9 +409,20 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
 
 
 def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.experiments.montezuma_policy import cell_config
+    """One option cell's MontezumaPolicyConfig: `params` name the `classifier` cell (its
+    folder), the `ladder` and other settings; torch threads are the runner's."""
+    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, check_scale
 
-    return cell_config(params, folder)
+    params = dict(params)
+    classifier, ladder = params.pop("classifier", None), params.pop("ladder", None)
+    if not classifier or not isinstance(ladder, int) or isinstance(ladder, bool):
+        raise HypError("montezuma-policy: 'classifier' (a montezuma-classifier cell, e.g. "
+                       "{ref: classifiers}) and 'ladder' (an index into LADDERS) are required")
+    config = make_config(MontezumaPolicyConfig, params, "montezuma-policy", out=folder,
+                         force=False, show_progress=False, threads=1, classifiers=Path(classifier),
+                         ladders=(ladder,))
+    check_scale(config)
+    return config
 
 
 def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
