@@ -11,7 +11,7 @@ from typing import Any
 from hypcli.experiments import montezuma_classifier as mzc
 from hypcli.experiments import montezuma_policy as mzp
 from hypcli.experiments.sweep import run_experiment
-from hypcli.provenance import write_csv
+from hypcli.atomic import write_csv
 from hypcli.runfolder import RunFolder
 
 
