@@ -18,8 +18,9 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# one pytest worker per core; worksteal rebalances when a few long learning tests land together
 test: $(STAMP)
-	$(VENV)/bin/pytest tests
+	$(VENV)/bin/pytest tests -n auto --dist worksteal
 
 # --- Experiments: each target runs a packaged spec (hypcli/specs/) with `hyp sweep` --------
 # A sweep runs every cell on a local Ray (one CPU each), skips the cells a previous run
