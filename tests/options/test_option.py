@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hypcli.envs.doormultikey import STATE_SIZE, DoorMultiKeyEnv
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.layout import STATE_SIZE
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
-from hypcli.options import (DQNConfig, OptionSet, PredicateTermination, TrainOptionsConfig,
-                            classifier_terminations, run_train_options)
+from hypcli.options import DQNConfig, OptionSet, PredicateTermination, classifier_terminations
+from hypcli.options.doormultikey import make_options
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.frames import GridFrames
-from hypcli.options.train import evaluate_option, make_options, train_options
+from hypcli.options.train import TrainOptionsConfig, evaluate_option, run_train_options, train_options
 
 FAST_DQN = DQNConfig(lr=1e-3, epsilon_decay_steps=1500, replay_start_size=200)
 
@@ -153,7 +154,7 @@ def test_lazy_greedy_dqn_matches_stock_pfrl() -> None:
     """Skipping the forward pass on random actions changes nothing: same actions, same weights."""
     import torch
 
-    from hypcli.options.option import make_dqn
+    from hypcli.options.dqn import make_dqn
 
     pfrl = import_pfrl()
     env = DoorMultiKeyEnv(task_seed=3, size=6)
