@@ -5,22 +5,14 @@ from __future__ import annotations
 
 import os
 import platform
-from pathlib import Path
 
 import torch
 
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (Linux), else what `platform` knows."""
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    return platform.processor() or platform.machine()
+from hypcli.provenance import cpu_model
 
 
 def machine_line() -> str:
-    return (f"machine: {cpu_model()} ({platform.machine()}, torch ISA {torch.backends.cpu.get_cpu_capability()}), "
-            f"{os.cpu_count()} cpus, python {platform.python_version()}, "
-            f"torch {torch.__version__}, torch threads {torch.get_num_threads()}")
+    isa = os.environ.get("ONEDNN_MAX_CPU_ISA")
+    return (f"machine: {cpu_model()} ({platform.machine()}, torch ISA {torch.backends.cpu.get_cpu_capability()}"
+            f"{f', oneDNN limited to {isa}' if isa else ''}), {os.cpu_count()} cpus, "
+            f"python {platform.python_version()}, torch {torch.__version__}, torch threads {torch.get_num_threads()}")
