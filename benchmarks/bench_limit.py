@@ -10,7 +10,8 @@ of a convolution) goes past that. The steps:
   dqn-act      one greedy forward pass on one frame, without autograd (each greedy env step)
   cnn-step     a `minigrid` preset classifier step: 1 member, 32 labeled frames
   divdis-step  the same with 3 members, 32 labeled + 32 unlabeled frames and the MI term
-Times are CPU seconds of this process (the machine may be shared), medians of 5 x 20 calls.
+Times are CPU seconds of this process (the machine may be shared), medians of 5 x 20 calls
+(5 x 4 for the classifier steps).
 Run: .venv/bin/python benchmarks/bench_limit.py
 """
 
@@ -135,7 +136,8 @@ def main() -> None:
     steps = dqn_steps(frames) | {"cnn-step": classifier_step(frames, 1),
                                  "divdis-step": classifier_step(frames, 3)}
     for name, fn in steps.items():
-        seconds, count = cpu_seconds(fn), flops(fn)
+        calls = 20 if name.startswith("dqn") else 4  # a classifier step is 10-50x an update
+        seconds, count = cpu_seconds(fn, calls=calls), flops(fn)
         rate = count / seconds / 1e9
         print(f"{name:>12}: {seconds * 1e3:7.2f} ms, {count / 1e6:7.1f} MFLOP, {rate:5.1f} GFLOP/s, "
               f"{rate / limit:4.0%} of the limit")
