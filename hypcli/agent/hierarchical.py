@@ -12,8 +12,11 @@ Budgets are honest: every env step counts, including the steps spent pretraining
 with `hyp train-options` (`--options`), and every method runs under the same episode limit.
 
 Methods: `perfect` (5 ground-truth options), `cnn` / `standard` / `divdis` (one option per
-member of a classifier run: 5, or 3 x 5 = 15), `flat-ppo` (PPO over primitive actions) and
-`flat-dqn` (DQN over primitive actions, the options' DQN settings).
+member of a classifier run: 5, or 3 x 5 = 15), `planted` (K members per subgoal, one true and
+the others decoys: `hypcli.options.planted`), `flat-ppo` (PPO over primitive actions) and
+`flat-dqn` (DQN over primitive actions, the options' DQN settings). With `selection="bandit"`
+the controller picks a subgoal and a Thompson-sampling bandit its member
+(`hypcli.agent.bandit`); with `policies` > 1 every termination gets that many options.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from hypcli.agent.bandit import MemberBandit
+from hypcli.agent.visits import VisitCountingEnv, save_visited
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
@@ -40,13 +45,16 @@ from hypcli.options.frames import GridFrames
 from hypcli.options.learning import LEARNING, RewardHeldEpsilonGreedy, act_exploring
 from hypcli.options.networks import MaskedPolicyValue, grid_of
 from hypcli.options.option import DQNConfig, Execution, Option, make_dqn
+from hypcli.options.planted import copies, placement, planted_terminations
 from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identity, import_pfrl
 from hypcli.options.train import N_ACTIONS, load_terminations, make_options
 from hypcli.progress import progress_bar
-from hypcli.provenance import atomic_path, deferred_sigint, jsonable
+from hypcli.provenance import NEUTRAL, atomic_path, deferred_sigint, jsonable
 from hypcli.runfolder import RunFolder, loading
 
-METHODS = ("perfect", "cnn", "standard", "divdis", "flat-dqn", "flat-ppo")
+METHODS = ("perfect", "cnn", "standard", "divdis", "planted", "flat-dqn", "flat-ppo")
+SELECTIONS = ("ppo", "bandit")
+"""Who picks a subgoal's member: the PPO controller itself, or a Thompson-sampling bandit."""
 ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
 
 
@@ -130,7 +138,7 @@ class AgentConfig:
     uninterrupted run would have written."""
 
     method: str
-    """divdis, standard, cnn, perfect, flat-dqn or flat-ppo."""
+    """divdis, standard, cnn, perfect, planted, flat-dqn or flat-ppo."""
     out: Path
     """Output folder."""
     classifiers: Path | None = None
@@ -170,6 +178,17 @@ class AgentConfig:
     """The options' DQN settings."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """The controller's PPO settings."""
+    planted_k: int = field(default=3, metadata={NEUTRAL: 3})
+    """planted: members per subgoal, one of them the true predicate."""
+    decoys: str = field(default="mixed", metadata={NEUTRAL: "mixed"})
+    """planted: the decoy kinds, mixed or comma-separated from location, other, shifted, never,
+    always."""
+    selection: str = field(default="ppo", metadata={NEUTRAL: "ppo"})
+    """Who picks a subgoal's member: ppo (the controller chooses among all options) or bandit
+    (the controller chooses a subgoal, a Thompson-sampling bandit its member)."""
+    policies: int = field(default=1, metadata={NEUTRAL: 1})
+    """Options per termination, each with its own policy (3 with perfect: the redundancy
+    control, more policies without a better hypothesis)."""
 
 
 class Records:
@@ -208,17 +227,30 @@ class HierarchicalAgent:
             raise HypError(f"unknown method '{config.method}'; choose one of {', '.join(METHODS)}")
         if config.learning not in LEARNING:
             raise HypError(f"unknown option learning '{config.learning}'; choose one of {', '.join(LEARNING)}")
+        if config.selection not in SELECTIONS:
+            raise HypError(f"unknown selection '{config.selection}'; choose one of {', '.join(SELECTIONS)}")
+        if config.policies < 1:
+            raise HypError(f"policies per termination must be at least 1, not {config.policies}")
         self.config, self.env = config, env
         renderer = env.renderer
         self.options = None
+        self.planted: dict[str, Any] | None = None  # planted: where the true members sit
+        self.bandit: MemberBandit | None = None
         self.step = 0
         if config.method.startswith("flat-"):
             if config.classifiers is not None or config.options_dir is not None:
                 raise HypError(f"{config.method} uses primitive actions: drop --classifiers/--options")
+            if config.selection == "bandit":
+                raise HypError(f"{config.method} has no options for a bandit to choose among")
             self.skills: list[Skill] = [PrimitiveSkill(a) for a in range(N_ACTIONS)]
         else:
             if config.method == "perfect":
                 terms, _ = load_terminations(None, renderer)
+            elif config.method == "planted":
+                if config.classifiers is not None:
+                    raise HypError("planted builds its own hypotheses: drop --classifiers")
+                self.planted = placement(config.planted_k, config.decoys, config.seed)
+                terms = planted_terminations(renderer.layout, self.planted)
             else:
                 if config.classifiers is None:
                     raise HypError(f"method {config.method} needs --classifiers (a classifier run)")
@@ -226,6 +258,7 @@ class HierarchicalAgent:
                 if found != config.method:
                     raise HypError(f"{config.classifiers} is a '{found}' classifier run, "
                                    f"not '{config.method}'")
+            terms = copies(terms, config.policies)
             self.options = make_options(terms, config.dqn, renderer, config.timeout, config.learning)
             if config.options_dir is not None:
                 self.step = self.options.load(Path(config.options_dir))
@@ -233,6 +266,8 @@ class HierarchicalAgent:
                     raise HypError(f"the options in {config.options_dir} took {self.step} env steps to "
                                    f"train, the whole budget of {config.steps}")
             self.skills = list(self.options.options)
+            if config.selection == "bandit":
+                self.bandit = MemberBandit([s.name for s in self.skills], config.seed)
         self.pretrain_steps = self.step
         obs_shape = env.observation_space.shape
         self.explorer = None  # the flat DQN's frontier explorer; options have their own
@@ -241,7 +276,8 @@ class HierarchicalAgent:
             if config.dqn.exploration == "frontier":
                 self.explorer = FrontierExplorer(N_ACTIONS, config.dqn.gamma)
         else:
-            self.controller = make_ppo(config.ppo, len(self.skills), renderer, obs_shape)
+            choices = len(self.bandit.groups) if self.bandit is not None else len(self.skills)
+            self.controller = make_ppo(config.ppo, choices, renderer, obs_shape)
         self.records = Records([s.name for s in self.skills])
         self.state: np.ndarray | None = None  # None between episodes
 
@@ -249,6 +285,9 @@ class HierarchicalAgent:
         """What the controller sees: the state, and for PPO the mask of choosable skills."""
         if self.config.method == "flat-dqn":
             return state
+        if self.bandit is not None:
+            self.fires = self.options.fires(state) if self.config.mask else None
+            return state, self.bandit.allowed(self.fires)
         if self.options is not None and self.config.mask:
             return state, ~self.options.fires(state)
         return state, np.ones(len(self.skills), dtype=bool)
@@ -266,6 +305,8 @@ class HierarchicalAgent:
         else:
             key = count_key(self.state, self.config.dqn.count_over)
             idx = act_exploring(self.controller, self.obs, lambda: self.explorer.act(key))
+        if self.bandit is not None:
+            idx = self.bandit.choose(idx, self.fires)
         skill = self.skills[idx]
         ex = skill.execute(env, self.state, learn=True, max_steps=total_steps - self.step)
         if self.explorer is not None:
@@ -275,6 +316,8 @@ class HierarchicalAgent:
         self.episode[1] += ex.steps
         self.episode[2] += 1
         rec.choices[idx] += 1
+        if self.bandit is not None:
+            self.bandit.executed(idx, ex.fired)
         if isinstance(skill, Option):
             truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
             rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
@@ -290,6 +333,8 @@ class HierarchicalAgent:
             return False
         reward, length, decisions = self.episode
         rec.episodes.append((self.step, reward, length, decisions))
+        if self.bandit is not None:
+            self.bandit.episode_end(reward > 0)
         self.state = None
         return True
 
@@ -319,6 +364,12 @@ class HierarchicalAgent:
                     if interrupted[0]:
                         raise KeyboardInterrupt
 
+    def save_records(self, folder: Path) -> None:
+        """records.json, terminations.npz and, with a visit-counting env, visited.npz."""
+        self.records.save(folder)
+        if self.options is not None and isinstance(self.env, VisitCountingEnv):
+            save_visited(folder, self.env.visits, self.options.terminations)
+
 
 CHECKPOINT = "agent.pkl"
 """The whole agent (controller, options and their replay, env, records) and the RNG states."""
@@ -331,7 +382,7 @@ def save_checkpoint(agent: HierarchicalAgent, folder: Path) -> None:
     with atomic_path(folder / "checkpoint" / CHECKPOINT) as tmp:
         with open(tmp, "wb") as fh:
             pickle.dump({"agent": agent, "rng": rng}, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    agent.records.save(folder)
+    agent.save_records(folder)
 
 
 def load_checkpoint(folder: Path) -> HierarchicalAgent:
@@ -366,9 +417,12 @@ WHAT = "`hyp run-agent` output"
 
 def run_fields(config: AgentConfig, agent: HierarchicalAgent) -> dict[str, Any]:
     """What run.json says of an agent run beside its config."""
-    return {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
-            "seed": config.seed, "pretrain_steps": agent.pretrain_steps,
-            "summary": summarize(agent.records, agent.step)}
+    fields = {"stage": "run-agent", "method": config.method, "task_seed": config.task_seed,
+              "seed": config.seed, "pretrain_steps": agent.pretrain_steps,
+              "summary": summarize(agent.records, agent.step)}
+    if agent.planted is not None:
+        fields["planted"] = agent.planted
+    return fields
 
 
 def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
@@ -400,8 +454,8 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
     RunFolder(config.out, FORMAT, VERSION, WHAT).check_new(config.force, resumable=True)
     pfrl = import_pfrl()
     pfrl.utils.set_random_seed(config.seed)
-    env = DoorMultiKeyEnv(task_seed=config.task_seed, size=config.grid_size,
-                          max_steps=config.max_episode_steps, random_start=config.random_start)
+    env = VisitCountingEnv(task_seed=config.task_seed, size=config.grid_size,
+                           max_steps=config.max_episode_steps, random_start=config.random_start)
     env.reset(seed=config.task_seed)
     with loading(config.options_dir, "a `hyp train-options` output") \
             if config.options_dir is not None else contextlib.nullcontext():
@@ -422,5 +476,5 @@ def _train(agent: HierarchicalAgent, run: RunFolder, show_progress: bool) -> Non
     if config.checkpoint:
         save_checkpoint(agent, folder)
     else:
-        agent.records.save(folder)
+        agent.save_records(folder)
     run.complete(**run_fields(config, agent))

@@ -25,7 +25,8 @@ from hypcli.errors import HypError  # noqa: E402
 from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
-LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "flat-ppo": "-", "flat-dqn": "--"}
+LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "planted": "-.",
+               "flat-ppo": "-", "flat-dqn": "--"}
 """Each method's line, in plotting order. Dashed and dotted lines over solid ones, so that
 methods whose curves coincide (an ensemble whose members all agree, cnn exact on every visited
 state) stay visible."""

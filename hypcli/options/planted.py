@@ -143,6 +143,33 @@ def placement(k: int, decoys: str, seed: int, subgoals: tuple[str, ...] = MINIGR
 
 
 def planted_terminations(layout: Layout, table: dict[str, dict[str, Any]]) -> list[PlantedTermination]:
-    """The K members of every subgoal of `placement`'s table, subgoal by subgoal."""
+    """The K members of every subgoal of `placement`'s table, subgoal by subgoal in
+    `MINIGRID_SUBGOALS` order (a table read back from JSON may have its keys sorted)."""
     return [PlantedTermination(subgoal, m, row["kind"], row["variant"], layout)
-            for subgoal, entry in table.items() for m, row in enumerate(entry["members"])]
+            for subgoal in sorted(table, key=MINIGRID_SUBGOALS.index)
+            for m, row in enumerate(table[subgoal]["members"])]
+
+
+class PolicyCopy:
+    """Another option on the same termination, with a policy of its own: `Subgoal/member-pN`."""
+
+    def __init__(self, termination: Any, copy: int) -> None:
+        self.termination, self.copy = termination, copy
+        self.subgoal = termination.subgoal
+        self.name = f"{termination.name}-p{copy}"
+
+    def holds(self, state: np.ndarray) -> bool:
+        return self.termination.holds(state)
+
+    def holds_many(self, states: np.ndarray) -> np.ndarray:
+        inner = self.termination
+        return inner.holds_many(states) if hasattr(inner, "holds_many") else \
+            np.array([inner.holds(s) for s in states], dtype=bool)
+
+
+def copies(terminations: list[Any], policies: int) -> list[Any]:
+    """Each termination followed by `policies` - 1 copies of it (the redundancy control: more
+    policies, not a better hypothesis). One policy returns the list as it is."""
+    if policies == 1:
+        return list(terminations)
+    return [t if p == 0 else PolicyCopy(t, p) for t in terminations for p in range(policies)]

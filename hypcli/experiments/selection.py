@@ -1,0 +1,226 @@
+"""Does the controller pick the right hypothesis? Selection measured from an agent run's records.
+
+Per run, subgoal and member (from `terminations.npz`, one row per execution, and
+`visited.npz`, every distinct visited state with each member's answer):
+- its share of the subgoal's choices in each `WINDOW` env steps and over the whole run;
+- its balanced accuracy on the states the run visited (each distinct state once; the ground
+  truth is computed here, for scoring only);
+- which member is right: the true one of a planted ensemble (run.json's `planted`), else the
+  most accurate (every member tied at the best accuracy counts as right);
+- the right member's share of the last `TAIL` of the subgoal's choices, whether it is the most
+  chosen at the end, and the first env step from which it stays the most chosen (cumulative
+  choice counts, strictly above every other member's).
+
+Runs with one member per subgoal have nothing to select and are left out; learned runs
+recorded before `visited.npz` existed have no accuracies and are left out too.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hypcli.agent.visits import load_visited  # noqa: E402
+from hypcli.envs.doormultikey import make_layout  # noqa: E402
+from hypcli.envs.predicates import predicate_table  # noqa: E402
+from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
+from hypcli.runfolder import loading  # noqa: E402
+
+WINDOW = 10_000
+"""Env steps per choice-share window."""
+TAIL = 0.1
+"""The closing fraction of a subgoal's choices that the right member's final share is taken over."""
+NEEDED = ("CollectRedKey", "OpenRedDoor", "GoToGoal")
+"""The subgoals the task needs, in order."""
+LEVEL, LEVEL_WINDOW = 0.8, 5_000
+"""`steps_to`: the first episode end where the episodes of the last LEVEL_WINDOW env steps
+average at least LEVEL."""
+
+
+def balanced_accuracy(pred: np.ndarray, truth: np.ndarray) -> float | None:
+    """(recall on positives + recall on negatives) / 2; None when a class is absent."""
+    pred, truth = np.asarray(pred, dtype=bool), np.asarray(truth, dtype=bool)
+    if truth.all() or not truth.any():
+        return None
+    return float((pred[truth].mean() + (~pred[~truth]).mean()) / 2)
+
+
+def stays_most_from(sequence: np.ndarray, right: set[int], members: list[int],
+                    starts: np.ndarray) -> int | None:
+    """The env step of the first choice from which a right member's cumulative count stays
+    strictly above every other member's; None when it is not so at the end."""
+    counts = np.zeros((len(sequence), len(members)), dtype=np.int64)
+    for j, m in enumerate(members):
+        counts[:, j] = np.cumsum(sequence == m)
+    is_right = np.array([m in right for m in members])
+    if is_right.all() or not is_right.any():
+        return int(starts[0]) if len(starts) and is_right.all() else None
+    ahead = counts[:, is_right].max(axis=1) > counts[:, ~is_right].max(axis=1)
+    if not len(ahead) or not ahead[-1]:
+        return None
+    behind = np.flatnonzero(~ahead)
+    return int(starts[behind[-1] + 1 if len(behind) else 0])
+
+
+def steps_to(episodes: list[list[float]], level: float = LEVEL, window: int = LEVEL_WINDOW) -> int | None:
+    """The end step of the first episode at which the mean reward of the episodes that ended
+    in the last `window` env steps is at least `level`; None if never."""
+    ends = np.array([e[0] for e in episodes], dtype=float)
+    rewards = np.array([e[1] for e in episodes], dtype=float)
+    for i, end in enumerate(ends):
+        inside = (ends > end - window) & (ends <= end)
+        if rewards[inside].mean() >= level:
+            return int(end)
+    return None
+
+
+def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
+    """The selection measures of one agent run (a `find_agent_runs` entry); None when it has
+    nothing to select or no accuracies to score by."""
+    skills = list(run["records"]["skills"])
+    groups: dict[str, list[int]] = {}
+    for i, name in enumerate(skills):
+        if "/" in name:
+            groups.setdefault(name.split("/")[0], []).append(i)
+    if not groups or all(len(g) < 2 for g in groups.values()):
+        return None
+    folder = Path(run["folder"])
+    planted = run.get("planted")
+    with loading(folder, "an agent run's records"):
+        visited = load_visited(folder)
+        with np.load(folder / "terminations.npz") as npz:
+            term = {k: npz[k] for k in ("skill", "steps", "env_step")}
+    if visited is None and planted is None:
+        return None
+    layout = make_layout(int(run["task_seed"]), int(run["config"]["grid_size"]))
+    truth = predicate_table(visited["states"], layout) if visited is not None else None
+    starts_all = term["env_step"] - term["steps"]
+    total = int(run["summary"]["steps"])
+    windows = max(1, -(-total // WINDOW))
+    out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
+                           "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
+                           "selection": run["config"].get("selection", "ppo"), "subgoals": {}}
+    for subgoal, members in groups.items():
+        if len(members) < 2:
+            continue
+        acc = [balanced_accuracy(visited["fires"][:, m], truth[subgoal]) if truth is not None else None
+               for m in members]
+        if planted is not None:  # names are Subgoal/mN, and Subgoal/mN-pC for policy copies
+            member_of = [int(skills[m].split("/")[1].split("-")[0][1:]) for m in members]
+            right = {m for m, n in zip(members, member_of) if n == int(planted[subgoal]["true"])}
+            kinds = [planted[subgoal]["members"][n]["kind"] for n in member_of]
+        else:
+            if any(a is None for a in acc):
+                continue
+            best = max(acc)
+            right = {m for m, a in zip(members, acc) if a >= best - 1e-9}
+            kinds = [None] * len(members)
+        mine = np.isin(term["skill"], members)
+        sequence, starts = term["skill"][mine], starts_all[mine]
+        window_of = np.minimum(starts // WINDOW, windows - 1)
+        rows = []
+        for j, m in enumerate(members):
+            shares = []
+            for w in range(windows):
+                inside = window_of == w
+                shares.append(float((sequence[inside] == m).mean()) if inside.any() else None)
+            rows.append({"name": skills[m], "kind": kinds[j], "right": m in right,
+                         "choices": int((sequence == m).sum()),
+                         "share": float((sequence == m).mean()) if len(sequence) else None,
+                         "share_by_window": shares, "balanced_accuracy": acc[j]})
+        tail = sequence[-max(1, int(round(len(sequence) * TAIL))):] if len(sequence) else sequence
+        counts = [int((sequence == m).sum()) for m in members]
+        most = members[int(np.argmax(counts))] if len(sequence) else None
+        out["subgoals"][subgoal] = {
+            "members": rows, "choices": int(len(sequence)),
+            "right_tail_share": float(np.isin(tail, list(right)).mean()) if len(tail) else None,
+            "most_chosen": skills[most] if most is not None else None,
+            "most_chosen_is_right": bool(most in right and counts.count(max(counts)) == 1)
+            if most is not None else False,
+            "stays_most_from": stays_most_from(sequence, right, members, starts) if len(sequence) else None}
+    return out if out["subgoals"] else None
+
+
+def selection_table(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """`run_selection` of every run that has something to select."""
+    return [s for s in (run_selection(r) for r in runs) if s is not None]
+
+
+def right_pairs(table: list[dict[str, Any]], subgoals: tuple[str, ...] = NEEDED) -> list[bool]:
+    """Per (run, needed subgoal) pair: whether the most chosen member is the right one."""
+    return [entry["subgoals"][s]["most_chosen_is_right"] for entry in table for s in subgoals
+            if s in entry["subgoals"]]
+
+
+def selection_figure(table: list[dict[str, Any]], out: Path) -> Path | None:
+    """Figure 6's selection panel: each member's share of its subgoal's choices against its
+    balanced accuracy on the visited states, pooled over runs; right members filled."""
+    points = [(row["balanced_accuracy"], row["share"], row["right"], entry["subgoals"][s])
+              for entry in table for s in entry["subgoals"] for row in entry["subgoals"][s]["members"]
+              if row["balanced_accuracy"] is not None and row["share"] is not None]
+    if not points:
+        return None
+    acc, share, right = (np.array([p[i] for p in points], dtype=float) for i in range(3))
+    right = right.astype(bool)
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    ax.scatter(acc[~right], share[~right], s=18, facecolors="none", edgecolors="tab:red", label="other members")
+    ax.scatter(acc[right], share[right], s=18, c="tab:green", label="right member (true, or most accurate)")
+    ax.set_xlabel("balanced accuracy on the states the run visited")
+    ax.set_ylabel("share of the subgoal's choices")
+    ax.set_xlim(0.0, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"Selection: {len(points)} members of {len(table)} runs", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(out) / "figure6_selection.png"
+    save_png(fig, path, dpi=120)
+    return path
+
+
+def k_figure(runs: list[dict[str, Any]], out: Path) -> tuple[Path, list[dict[str, Any]]] | None:
+    """Env steps to 0.8 against the planted K (one point per run; never: drawn at the run's
+    budget, hollow), with perfect's runs at K=1 for reference; also k_steps.json."""
+    rows = []
+    for r in runs:
+        if r["method"] not in ("planted", "perfect"):
+            continue
+        k = int(r["config"].get("planted_k", 1)) if r["method"] == "planted" else 1
+        rows.append({"method": r["method"], "k": k, "selection": r["config"].get("selection", "ppo"),
+                     "task_seed": int(r["task_seed"]), "seed": int(r["seed"]),
+                     "steps_to": steps_to(r["records"]["episodes"]), "budget": int(r["summary"]["steps"])})
+    if not any(row["method"] == "planted" for row in rows):
+        return None
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    for method, marker in (("perfect", "s"), ("planted", "o")):
+        sel = [row for row in rows if row["method"] == method]
+        reached = [row for row in sel if row["steps_to"] is not None]
+        missed = [row for row in sel if row["steps_to"] is None]
+        ax.scatter([r["k"] for r in reached], [r["steps_to"] for r in reached], marker=marker, label=method)
+        if missed:
+            ax.scatter([r["k"] for r in missed], [r["budget"] for r in missed], marker=marker,
+                       facecolors="none", edgecolors="gray", label=f"{method}, never (at budget)")
+    ax.set_xlabel("members per subgoal K")
+    ax.set_ylabel(f"env steps to a mean reward of {LEVEL}")
+    ax.set_title("The cost of hypotheses", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(out) / "k_steps.png"
+    save_png(fig, path, dpi=120)
+    with atomic_path(Path(out) / "k_steps.json") as tmp:
+        tmp.write_text(json.dumps({"runs": rows, "provenance": provenance()}, indent=1))
+    return path, rows
+
+
+def write_selection(table: list[dict[str, Any]], out: Path) -> Path:
+    """selection.json: the table, for the report and for reading by hand."""
+    path = Path(out) / "selection.json"
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps({"runs": table, "provenance": provenance()}, indent=1))
+    return path
