@@ -1,0 +1,88 @@
+"""Selection measures from an agent run's records: shares, accuracies, the right member."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypcli.envs.doormultikey import make_layout
+from hypcli.experiments.selection import (balanced_accuracy, k_figure, right_pairs, run_selection,
+                                          selection_figure, stays_most_from, steps_to)
+
+
+def test_balanced_accuracy_is_the_mean_of_the_two_recalls():
+    truth = np.array([1, 1, 1, 1, 0, 0], dtype=bool)
+    pred = np.array([1, 1, 1, 0, 1, 0], dtype=bool)
+    assert balanced_accuracy(pred, truth) == pytest.approx((3 / 4 + 1 / 2) / 2)
+    assert balanced_accuracy(pred, np.ones(6, dtype=bool)) is None
+
+
+def test_stays_most_from_is_the_choice_after_the_last_time_it_was_not_ahead():
+    seq = np.array([1, 1, 0, 0, 0, 1, 0])  # member 0 right: ahead at choice 4, tied at 5
+    starts = np.arange(7) * 100
+    assert stays_most_from(seq, {0}, [0, 1], starts) == 600
+    assert stays_most_from(seq[:5], {0}, [0, 1], starts[:5]) == 400
+    assert stays_most_from(np.array([1, 1, 0]), {0}, [0, 1], starts[:3]) is None
+
+
+def test_steps_to_is_the_first_episode_end_whose_window_averages_the_level():
+    episodes = [[100, 0.0], [200, 1.0], [300, 1.0], [400, 1.0], [9000, 1.0]]
+    assert steps_to(episodes, level=0.75, window=1000) == 400
+    assert steps_to(episodes, level=0.5, window=150) == 200
+    assert steps_to([[100, 0.1]], level=0.8) is None
+
+
+def fake_run(folder: Path, planted: dict | None) -> dict:
+    """Two members of CollectRedKey on task 3: m0 true (carrying red), m1 never; m1 chosen first,
+    m0 from env step 3000 on."""
+    layout = make_layout(3)
+    start = layout.start_state()
+    carrying = start.copy()
+    carrying[3], carrying[5:7] = 0, -1
+    states = np.stack([start, carrying])
+    np.savez(folder / "visited.npz", states=states, count=np.array([5, 2]),
+             fires=np.array([[False, False], [True, False]]))
+    skill = np.array([1, 1, 0, 0, 0, 0, 0, 0, 0, 0])
+    np.savez(folder / "terminations.npz", skill=skill, steps=np.full(10, 10),
+             env_step=np.arange(1, 11) * 1000, x=np.zeros(10), y=np.zeros(10), fired=np.zeros(10),
+             truth=np.zeros(10))
+    run = {"method": "planted" if planted else "divdis", "task_seed": 3, "seed": 0, "folder": folder,
+           "config": {"grid_size": 8}, "summary": {"steps": 20_000},
+           "records": {"skills": ["CollectRedKey/m0", "CollectRedKey/m1"], "choices": [8, 2],
+                       "episodes": [[5000, 0.0], [15000, 1.0]]}}
+    if planted:
+        run["planted"] = planted
+    return run
+
+
+def test_run_selection_scores_shares_accuracy_and_the_right_member(tmp_path: Path):
+    planted = {"CollectRedKey": {"true": 0, "members": [{"kind": "true", "variant": 0},
+                                                        {"kind": "never", "variant": 0}]}}
+    sel = run_selection(fake_run(tmp_path, planted))
+    entry = sel["subgoals"]["CollectRedKey"]
+    m0, m1 = entry["members"]
+    assert (m0["right"], m1["right"]) == (True, False) and m1["kind"] == "never"
+    assert m0["balanced_accuracy"] == 1.0 and m1["balanced_accuracy"] == 0.5
+    assert m0["share"] == 0.8 and m1["share"] == 0.2
+    # choices start at env steps 990, 1990, ..., 9990: all in the first 10,000-step window
+    assert m0["share_by_window"] == [0.8, None]
+    assert entry["right_tail_share"] == 1.0 and entry["most_chosen_is_right"]
+    assert entry["stays_most_from"] == 4990  # its 3rd choice (the 5th in all) breaks the tie
+    assert right_pairs([sel]) == [True]
+
+
+def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):
+    sel = run_selection(fake_run(tmp_path, None))
+    assert [m["right"] for m in sel["subgoals"]["CollectRedKey"]["members"]] == [True, False]
+    assert selection_figure([sel], tmp_path).is_file()
+
+
+def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):
+    planted = {"CollectRedKey": {"true": 0, "members": [{"kind": "true", "variant": 0},
+                                                        {"kind": "never", "variant": 0}]}}
+    run = fake_run(tmp_path, planted)
+    run["config"]["planted_k"] = 2
+    path, rows = k_figure([run], tmp_path)
+    assert path.is_file() and rows[0]["k"] == 2 and rows[0]["steps_to"] == 15000
