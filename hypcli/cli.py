@@ -344,6 +344,10 @@ def run_agent_cmd(
     random_start: bool = option(AgentConfig, "random_start", "--random-start/--no-random-start"),
     options: Optional[Path] = option(AgentConfig, "options_dir", "--options"),
     max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps", lo=1),
+    planted_k: int = option(AgentConfig, "planted_k", lo=1),
+    decoys: str = option(AgentConfig, "decoys"),
+    selection: str = option(AgentConfig, "selection"),
+    policies: int = option(AgentConfig, "policies", lo=1),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
     checkpoint_every: int = option(AgentConfig, "checkpoint_every", lo=1),
     resume: bool = option(AgentConfig, "resume", "--resume"),
@@ -365,7 +369,8 @@ def run_agent_cmd(
                          steps=steps, seed=seed, timeout=timeout, learning=learning, mask=mask,
                          random_start=random_start, options_dir=options, checkpoint_every=checkpoint_every,
                          max_episode_steps=max_episode_steps, resume=resume, force=force,
-                         dqn=dqn)
+                         dqn=dqn, planted_k=planted_k, decoys=decoys, selection=selection,
+                         policies=policies)
     with claim_output(out_path, folder=True):
         path = run_agent(config, show_progress=not quiet)
     summary = _json.loads((path / "run.json").read_text())["summary"]

@@ -39,9 +39,9 @@ TAIL = 0.1
 """The closing fraction of a subgoal's choices that the right member's final share is taken over."""
 NEEDED = ("CollectRedKey", "OpenRedDoor", "GoToGoal")
 """The subgoals the task needs, in order."""
-LEVEL, LEVEL_WINDOW = 0.8, 5_000
-"""`steps_to`: the first episode end where the episodes of the last LEVEL_WINDOW env steps
-average at least LEVEL."""
+LEVEL, LEVEL_EPISODES = 0.8, 20
+"""`steps_to`: the README's measure, the first env step at which LEVEL_EPISODES consecutive
+episodes averaged at least LEVEL."""
 
 
 def balanced_accuracy(pred: np.ndarray, truth: np.ndarray) -> float | None:
@@ -69,16 +69,15 @@ def stays_most_from(sequence: np.ndarray, right: set[int], members: list[int],
     return int(starts[behind[-1] + 1 if len(behind) else 0])
 
 
-def steps_to(episodes: list[list[float]], level: float = LEVEL, window: int = LEVEL_WINDOW) -> int | None:
-    """The end step of the first episode at which the mean reward of the episodes that ended
-    in the last `window` env steps is at least `level`; None if never."""
-    ends = np.array([e[0] for e in episodes], dtype=float)
+def steps_to(episodes: list[list[float]], level: float = LEVEL, n: int = LEVEL_EPISODES) -> int | None:
+    """The end step of the last of the first `n` consecutive episodes whose mean reward is at
+    least `level`; None if never."""
     rewards = np.array([e[1] for e in episodes], dtype=float)
-    for i, end in enumerate(ends):
-        inside = (ends > end - window) & (ends <= end)
-        if rewards[inside].mean() >= level:
-            return int(end)
-    return None
+    if len(rewards) < n:
+        return None
+    means = np.convolve(rewards, np.ones(n) / n, mode="valid")
+    hit = np.flatnonzero(means >= level - 1e-12)
+    return int(episodes[hit[0] + n - 1][0]) if len(hit) else None
 
 
 def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:

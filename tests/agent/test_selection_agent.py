@@ -129,3 +129,19 @@ def test_bad_settings_are_one_line_errors(kw: dict, words: str) -> None:
     env.reset()
     with pytest.raises(HypError, match=words):
         HierarchicalAgent(AgentConfig(out=Path("unused"), grid_size=6, **kw), env)
+
+
+def test_run_agent_cli_takes_the_planted_settings(tmp_path: Path, monkeypatch, capsys) -> None:
+    sys.path.insert(0, str(Path(__file__).parents[1]))
+    from cli_in_process import hyp
+
+    code, _, err = hyp(monkeypatch, capsys, "run-agent", "--method", "planted", "--decoys", "askew",
+                       "--out", tmp_path / "a", "--quiet")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "unknown decoy kind 'askew'" in err
+    code, out, err = hyp(monkeypatch, capsys, "run-agent", "--method", "planted", "--planted-k", "2",
+                         "--decoys", "never", "--selection", "bandit", "--steps", "200",
+                         "--task-seed", "3", "--out", tmp_path / "b", "--quiet")
+    assert code == 0, err
+    run = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert run["config"]["planted_k"] == 2 and run["config"]["selection"] == "bandit"
+    assert {m["kind"] for e in run["planted"].values() for m in e["members"]} == {"true", "never"}

@@ -27,10 +27,11 @@ def test_stays_most_from_is_the_choice_after_the_last_time_it_was_not_ahead():
     assert stays_most_from(np.array([1, 1, 0]), {0}, [0, 1], starts[:3]) is None
 
 
-def test_steps_to_is_the_first_episode_end_whose_window_averages_the_level():
+def test_steps_to_is_the_end_of_the_first_run_of_episodes_that_averages_the_level():
     episodes = [[100, 0.0], [200, 1.0], [300, 1.0], [400, 1.0], [9000, 1.0]]
-    assert steps_to(episodes, level=0.75, window=1000) == 400
-    assert steps_to(episodes, level=0.5, window=150) == 200
+    assert steps_to(episodes, level=0.75, n=4) == 400
+    assert steps_to(episodes, level=1.0, n=3) == 400
+    assert steps_to(episodes, level=0.5, n=2) == 200
     assert steps_to([[100, 0.1]], level=0.8) is None
 
 
@@ -51,7 +52,7 @@ def fake_run(folder: Path, planted: dict | None) -> dict:
     run = {"method": "planted" if planted else "divdis", "task_seed": 3, "seed": 0, "folder": folder,
            "config": {"grid_size": 8}, "summary": {"steps": 20_000},
            "records": {"skills": ["CollectRedKey/m0", "CollectRedKey/m1"], "choices": [8, 2],
-                       "episodes": [[5000, 0.0], [15000, 1.0]]}}
+                       "episodes": [[5000, 0.0]] + [[5000 + 500 * i, 0.9] for i in range(1, 21)]}}
     if planted:
         run["planted"] = planted
     return run
@@ -85,4 +86,4 @@ def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):
     run = fake_run(tmp_path, planted)
     run["config"]["planted_k"] = 2
     path, rows = k_figure([run], tmp_path)
-    assert path.is_file() and rows[0]["k"] == 2 and rows[0]["steps_to"] == 15000
+    assert path.is_file() and rows[0]["k"] == 2 and rows[0]["steps_to"] == 14500  # one 0.0 and nineteen 0.9 average 0.855
