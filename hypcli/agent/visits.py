@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from hypcli.envs.doormultikey import STATE_SIZE, DoorMultiKeyEnv
-from hypcli.provenance import atomic_path
+from hypcli.envs.doormultikey import DoorMultiKeyEnv
+from hypcli.envs.layout import STATE_SIZE
+from hypcli.atomic import atomic_path
 
 VISITED = "visited.npz"
 """states (N, STATE_SIZE) int16, count (N,) visits, fires (N, options) bool."""

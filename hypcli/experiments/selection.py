@@ -28,9 +28,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hypcli.agent.visits import load_visited  # noqa: E402
-from hypcli.envs.doormultikey import make_layout  # noqa: E402
+from hypcli.atomic import atomic_path, save_png  # noqa: E402
+from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
-from hypcli.provenance import atomic_path, provenance, save_png  # noqa: E402
+from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import loading  # noqa: E402
 
 WINDOW = 10_000

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from hypcli.envs.doormultikey import KEY_COLORS, Layout, make_layout
+from hypcli.envs.layout import KEY_COLORS, Layout, make_layout
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.errors import HypError
 
