@@ -192,8 +192,11 @@ def figure6(runs: list[dict[str, Any]], out: Path, subgoal: str = "CollectRedKey
 
 def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedKey",
                  method: str | None = None) -> tuple[list[Path], list[dict[str, Any]]]:
-    """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists. `root`
-    is a folder of agent runs, or a list of them."""
+    """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists, and its
+    selection panel (with selection.json) where such runs have what selection is scored by;
+    the K figure when planted runs exist. `root` is a folder of agent runs, or a list of them."""
+    from hypcli.experiments.selection import k_figure, selection_figure, selection_table, write_selection
+
     check_names(subgoal, method)
     runs = [run for folder in (root if isinstance(root, list) else [root])
             for run in find_agent_runs(folder)]
@@ -205,4 +208,9 @@ def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedK
     paths = [path5]
     if with_figure6:
         paths.append(figure6(runs, out, subgoal=subgoal, method=method))
+    selection = selection_table(runs)
+    if selection:
+        write_selection(selection, out)
+        paths += [p for p in (selection_figure(selection, out),) if p is not None]
+    paths += [found[0] for found in (k_figure(runs, out),) if found is not None]
     return paths, table

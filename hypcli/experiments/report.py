@@ -19,6 +19,12 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
 - Figure 6 (divdis runs, subgoal FIGURE6_SUBGOAL): the most chosen hypothesis fires (ends its
   execution itself, not by the option timeout) where the subgoal truly holds at least MOST_TRUE
   of the time, the least chosen at most LEAST_TRUE (mean over runs).
+- Selection (`hypcli.experiments.selection`): in planted runs with PPO's choice, the most chosen
+  member of each needed subgoal is the true one in at least MOST_RIGHT of (run, subgoal)
+  pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches 0.8 in at most
+  K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the ensembles'
+  most chosen members are their most accurate ones (MOST_RIGHT of the pairs where members
+  differ by more than DIFFER); otherwise its row says what produced the gap.
 """
 
 from __future__ import annotations
@@ -47,6 +53,10 @@ FAIL = 0.1
 MOST_TRUE = 0.8
 LEAST_TRUE = 0.5
 FIGURE6_SUBGOAL = "CollectRedKey"
+MOST_RIGHT = 0.9
+PLANTED_NEAR = 0.05
+K_COST = 2.0
+DIFFER = 0.05
 
 CLASSIFIER_FORMAT = "hypcli.experiments.montezuma_classifier"
 POLICY_FORMAT = "hypcli.experiments.montezuma_policy"
@@ -315,6 +325,143 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
     return Row("Figure 6", paper, text, verdict(ok), crit)
 
 
+# -- selection ------------------------------------------------------------------------------------
+
+def _label(entry: dict[str, Any]) -> str:
+    k = f" K={entry['k']}" if entry["method"] == "planted" else ""
+    return f"{entry['method']}{k} ({entry['selection']})"
+
+
+def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[Row]:
+    """The selection claim, planted K=3 against perfect, and the cost of hypotheses."""
+    from hypcli.experiments.selection import NEEDED, right_pairs, steps_to
+
+    rows = []
+    paper = ("Section 6.4: task reward alone leads the controller to the member that fits the "
+             "task (the most chosen member of each needed subgoal is the right one).")
+    crit = (f"planted runs, PPO's choice: most chosen member of {', '.join(NEEDED)} is the true "
+            f"one in at least {MOST_RIGHT} of (run, subgoal) pairs")
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for entry in table:
+        groups.setdefault(_label(entry), []).append(entry)
+    parts = [f"{name}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
+             for name, g in sorted(groups.items()) if right_pairs(g)]
+    planted = [float(v) for e in table if e["method"] == "planted" and e["selection"] == "ppo"
+               for v in right_pairs([e])]
+    rows.append(Row("Selection", paper, "; ".join(parts) or "no run with several members per subgoal",
+                    verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
+
+    def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
+        return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
+                for r in runs if select(r)}
+
+    def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
+        return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
+                          and r["config"].get("selection", "ppo") == selection)
+
+    perfect = finals(lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
+    k3 = finals(planted_at(3))
+    common = sorted(set(k3) & set(perfect))
+    crit = f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks and seeds"
+    if common:
+        a, b = [k3[c] for c in common], [perfect[c] for c in common]
+        bandit = finals(planted_at(3, "bandit"))
+        extra = f"; with the bandit {fmt([bandit[c] for c in common if c in bandit])}" \
+            if any(c in bandit for c in common) else ""
+        rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
+                        "terminations (here with members whose rightness we control).",
+                        f"planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
+                        f"{extra} (final mean reward)",
+                        verdict(abs(np.mean(a) - np.mean(b)) <= PLANTED_NEAR), crit))
+    else:
+        rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
+                        "terminations.", "no planted K=3 and perfect runs on the same tasks and seeds",
+                        "not run", crit))
+    to_level: dict[int, list[int | None]] = {}
+    for r in runs:
+        if r["method"] == "planted" and r["config"].get("selection", "ppo") == "ppo":
+            to_level.setdefault(int(r["config"].get("planted_k", 3)), []).append(
+                steps_to(r["records"]["episodes"]))
+    base = [steps_to(r["records"]["episodes"]) for r in runs
+            if r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1]
+
+    def describe(values: list[int | None]) -> str:
+        hit = [v for v in values if v is not None]
+        return (f"{np.mean(hit):,.0f}" if hit else "-") + f" ({len(hit)} of {len(values)} reached)"
+
+    crit = f"planted K=10 reaches 0.8 in at most {K_COST} x perfect's mean env steps, every run reaching it"
+    text = "; ".join([f"perfect {describe(base)}"] * bool(base)
+                     + [f"K={k} {describe(v)}" for k, v in sorted(to_level.items())])
+    hard = to_level.get(10)
+    base_hit = [v for v in base if v is not None]
+    ok = (hard is not None and base_hit and all(v is not None for v in hard)
+          and np.mean(hard) <= K_COST * np.mean(base_hit))
+    rows.append(Row("The cost of hypotheses", "(not in the paper) more hypotheses cost env steps, "
+                    "but not many.", (text + " (env steps to 0.8: 20 consecutive episodes)") if text
+                    else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
+    return rows
+
+
+def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("divdis", "standard")
+                      ) -> tuple[bool, str]:
+    """Whether the ensembles' runs chose their most accurate members where the members differ,
+    and what the selection measure says either way."""
+    from hypcli.experiments.selection import NEEDED
+
+    entries = [e for e in table if e["method"] in methods]
+    if not entries:
+        return False, ("the selection measure has no ensemble run to score (runs recorded before "
+                       "visited.npz carry no member accuracies)")
+    differ = []
+    for e in entries:
+        for s in NEEDED:
+            accs = [m["balanced_accuracy"] for m in e["subgoals"].get(s, {}).get("members", [])
+                    if m["balanced_accuracy"] is not None]
+            if len(accs) > 1 and max(accs) - min(accs) > DIFFER:
+                differ.append(e["subgoals"][s]["most_chosen_is_right"])
+    if not differ:
+        return False, (f"the ensembles' members agree on the visited states (balanced accuracies "
+                       f"within {DIFFER} on every needed subgoal of {len(entries)} runs): nothing "
+                       f"was selected")
+    share = float(np.mean(differ))
+    return share >= MOST_RIGHT, (f"the most chosen member is the most accurate in {share:.2f} of the "
+                                 f"{len(differ)} (run, subgoal) pairs where members differ")
+
+
+def gap_sources(runs: list[dict[str, Any]]) -> str:
+    """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, and whether
+    cnn equals perfect run for run (then the gap is the ensembles' extra policies)."""
+    final = {(r["method"], int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
+             for r in runs}
+    pairs = sorted({(t, s) for m, t, s in final if m == "cnn"})
+    gaps = []
+    for t, s in pairs:
+        ens = [final[(m, t, s)] for m in ("divdis", "standard") if (m, t, s) in final]
+        if ens and min(ens) - final[("cnn", t, s)] >= BELOW:
+            perfect = f", perfect {final[('perfect', t, s)]:.3f}" if ("perfect", t, s) in final else ""
+            gaps.append(f"task {t} seed {s} (cnn {final[('cnn', t, s)]:.3f}, ensembles {min(ens):.3f}{perfect})")
+    same = [final[("cnn", t, s)] == final[("perfect", t, s)] for t, s in pairs if ("perfect", t, s) in final]
+    text = "the gap comes from " + ("; ".join(gaps) if gaps else "no single run")
+    if same and all(same):
+        text += ("; cnn equals perfect run for run, so the ensembles gain by their extra policies "
+                 "per subgoal, not by a better hypothesis")
+    return text
+
+
+def check_cnn_by_selection(rows: list[Row], runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> None:
+    """A "holds" on the single-CNN claim stands only when the selection measure supports it;
+    otherwise the row says what produced the gap."""
+    for row in rows:
+        if row.claim == "Figure 5, single CNN" and row.verdict == "holds":
+            supported, why = selection_support(table)
+            if not supported:
+                row.verdict = "gap not from selection"
+                row.measurement += f"; {why}; {gap_sources(runs)}"
+            else:
+                row.measurement += f"; {why}"
+            row.criterion += "; and the selection measure supports it (see Selection)"
+
+
 # -- figures and the document -------------------------------------------------------------------------
 
 def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict[str, Any] | None,
@@ -342,10 +489,11 @@ def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict
             shown.append((f"Figure 4: termination positions ({fig4[0].parent.name})", "figure4.png"))
     if runs:
         paths, _ = make_figures(root, out)
-        for path in paths:
-            label = "Figure 5: reward over training" if path.name == "figure5.png" else \
-                "Figure 6: where the most and least chosen hypotheses terminated"
-            shown.append((label, path.name))
+        labels = {"figure5.png": "Figure 5: reward over training",
+                  "figure6.png": "Figure 6: where the most and least chosen hypotheses terminated",
+                  "figure6_selection.png": "Figure 6, selection: choice share against balanced accuracy",
+                  "k_steps.png": "The cost of hypotheses: env steps to 0.8 against K"}
+        shown += [(labels[path.name], path.name) for path in paths]
     return shown
 
 
@@ -392,7 +540,12 @@ def write_report(root: Path, out: Path) -> Path:
     runs = agent_runs(root)
     classifier = pooled_results(root, CLASSIFIER_FORMAT)
     policy = pooled_results(root, POLICY_FORMAT)
-    rows = [*figure2_rows(classifier), figure3_row(policy), *figure5_rows(runs), figure6_row(runs)]
+    from hypcli.experiments.selection import selection_table
+
+    selection = selection_table(runs)
+    rows = [*figure2_rows(classifier), figure3_row(policy), *figure5_rows(runs), figure6_row(runs),
+            *selection_rows(runs, selection)]
+    check_cnn_by_selection(rows, runs, selection)
     figures = _figures(root, out, runs, classifier, policy)
     study = diversity_row(root)
     if study is not None:

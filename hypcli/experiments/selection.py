@@ -112,8 +112,9 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
             continue
         acc = [balanced_accuracy(visited["fires"][:, m], truth[subgoal]) if truth is not None else None
                for m in members]
-        if planted is not None:  # names are Subgoal/mN, and Subgoal/mN-pC for policy copies
-            member_of = [int(skills[m].split("/")[1].split("-")[0][1:]) for m in members]
+        if planted is not None:  # each member is followed by its policy copies, if any
+            copies = int(run["config"].get("policies", 1))
+            member_of = [j // copies for j in range(len(members))]
             right = {m for m, n in zip(members, member_of) if n == int(planted[subgoal]["true"])}
             kinds = [planted[subgoal]["members"][n]["kind"] for n in member_of]
         else:

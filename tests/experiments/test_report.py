@@ -9,24 +9,27 @@ from pathlib import Path
 import numpy as np
 
 from hypcli.agent.hierarchical import TERMINATION_FIELDS
+from hypcli.envs.layout import make_layout
 from hypcli.experiments.report import write_report
 
 SUBGOALS = ("CollectRedKey", "CollectGreenKey")
 
 
 def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: float,
-               least_true: float, timeouts: int = 0) -> None:
-    """A run-agent folder: episodes ending at `final` reward, and for divdis/standard two
-    hypotheses per subgoal whose executions end at the subgoal `most_true` / `least_true` of
-    the time (member 0 chosen most), and each hypothesis's `timeouts` executions cut by the
-    option timeout, off the subgoal."""
+               least_true: float, timeouts: int = 0, k: int | None = None) -> None:
+    """A run-agent folder: episodes ending at `final` reward, and for divdis/standard (or
+    planted, `k` members) two hypotheses per subgoal whose executions end at the subgoal
+    `most_true` / `least_true` of the time (member 0 chosen most), and each hypothesis's
+    `timeouts` executions cut by the option timeout, off the subgoal. The visited states say
+    member 0 is the accurate one when `most_true` > `least_true`, else member 1, and so is a
+    planted run's true member."""
     folder.mkdir(parents=True)
     task = 3 + seed % 7
     episodes = [[(i + 1) * 100, final, 100, 5] for i in range(20)]
     if method.startswith("flat-"):
         skills, choices, term = ["left", "right"], [10, 10], []
     else:
-        k = 2 if method in ("divdis", "standard") else 1
+        k = k or (2 if method in ("divdis", "standard") else 1)
         skills = [f"{s}/{j}" for s in SUBGOALS for j in range(k)]
         choices = [30 if j == 0 else 3 for s in SUBGOALS for j in range(k)]
         term = []
@@ -35,20 +38,35 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
             n = choices[i]
             term += [(i, 1, 1, 1, int(e < round(rate * n)), 4, 10 * e) for e in range(n)]
             term += [(i, 2, 2, 0, 0, 10, 10 * e) for e in range(timeouts)]  # ended by the timeout
+        start = make_layout(task).start_state()
+        carrying = start.copy()
+        carrying[3], carrying[5:7] = 0, -1
+        truth = np.array([False, True])  # CollectRedKey on (start, carrying red)
+        accurate = 0 if most_true > least_true else 1
+        fires = np.stack([truth if name.endswith(f"/{accurate}") else ~truth for name in skills], axis=1)
+        np.savez(folder / "visited.npz", states=np.stack([start, carrying]), count=np.array([1, 1]),
+                 fires=fires)
     arr = np.array(term, dtype=np.int64).reshape(-1, len(TERMINATION_FIELDS))
     np.savez(folder / "terminations.npz", **{k: arr[:, i] for i, k in enumerate(TERMINATION_FIELDS)})
     (folder / "records.json").write_text(json.dumps({"skills": skills, "choices": choices,
                                                      "episodes": episodes}))
-    (folder / "run.json").write_text(json.dumps({
-        "stage": "run-agent", "status": "complete", "method": method, "task_seed": task, "seed": seed,
-        "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}))
+    record = {"stage": "run-agent", "status": "complete", "method": method, "task_seed": task, "seed": seed,
+              "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}
+    if method == "planted":
+        record["config"].update(planted_k=k, selection="ppo", policies=1)
+        record["planted"] = {s: {"true": accurate, "members": [
+            {"kind": "true" if j == accurate else "never", "variant": 0} for j in range(k)]} for s in SUBGOALS}
+    (folder / "run.json").write_text(json.dumps(record))
 
 
 def _agents(root: Path, finals: dict[str, float], most: float, least: float, timeouts: int = 0) -> None:
+    """Runs of each method at its final reward; "planted-K" names planted runs with K members."""
     for method, final in finals.items():
+        name, _, k = method.partition("-")
+        planted = name == "planted"
         for seed in (0, 1):
-            _agent_run(root / "agent" / f"{method}-s{seed}", method, seed,
-                       final + 0.01 * seed, most, least, timeouts)
+            _agent_run(root / "agent" / f"{method}-s{seed}", name if planted else method, seed,
+                       final + 0.01 * seed, most, least, timeouts, k=int(k) if planted else None)
 
 
 def _montezuma(root: Path, accuracy: dict[str, tuple[float, float]], distance: dict[str, float]) -> None:
@@ -93,7 +111,7 @@ def test_every_claim_is_not_run_without_runs(tmp_path: Path) -> None:
 def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.9, "divdis": 0.2, "standard": 0.3, "cnn": 0.8, "flat-dqn": 0.7,
-                   "flat-ppo": 0.6}, most=0.1, least=0.9)
+                   "flat-ppo": 0.6, "planted-3": 0.5, "planted-10": 0.1}, most=0.1, least=0.9)
     _montezuma(runs, {"cnn": (0.9, 0.9), "standard": (0.6, 0.7), "divdis": (0.6, 0.95)},
                {"cnn": 10.0, "divdis": 12.0})
     path = write_report(runs, tmp_path / "out")
@@ -108,7 +126,8 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
 def test_made_up_runs_agreeing_with_the_paper_hold(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.95, "divdis": 0.9, "standard": 0.88, "cnn": 0.5, "flat-dqn": 0.0,
-                   "flat-ppo": 0.05}, most=0.95, least=0.1, timeouts=60)  # Figure 6 counts fires only
+                   "flat-ppo": 0.05, "planted-3": 0.93, "planted-10": 0.92},
+            most=0.95, least=0.1, timeouts=60)  # Figure 6 counts fires only
     _montezuma(runs, {"cnn": (0.51, 0.9), "standard": (0.6, 0.91), "divdis": (0.7, 0.92)},
                {"cnn": 20.0, "divdis": 9.0})
     verdicts = _verdicts(write_report(runs, tmp_path / "out"))
@@ -143,3 +162,25 @@ def test_a_report_cell_counts_its_sweep_finished_once_every_other_cell_is(tmp_pa
     assert "finished; 1 of 1 cells done (reports aside)" in write_report(runs, tmp_path / "a").read_text()
     _sweep_record(runs, {"data": "running", "report": "to run"})
     assert "unfinished (killed or running); 0 of 1" in write_report(runs, tmp_path / "b").read_text()
+
+
+def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> None:
+    """cnn equals perfect run for run and the ensembles' members agree: the ensembles' lead is
+    their extra policies, and the single-CNN row must not read "holds"."""
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.5, "cnn": 0.5, "divdis": 0.9, "standard": 0.88}, most=0.95, least=0.1)
+    for method in ("divdis", "standard"):
+        for seed in (0, 1):
+            visited = runs / "agent" / f"{method}-s{seed}" / "visited.npz"
+            with np.load(visited) as npz:
+                arrays = dict(npz)
+            arrays["fires"][:, 1] = arrays["fires"][:, 0]  # the two members agree
+            arrays["fires"][:, 3] = arrays["fires"][:, 2]
+            np.savez(visited, **arrays)
+    path = write_report(runs, tmp_path / "out")
+    rows = {r["claim"]: r for r in json.loads((path.parent / "report.json").read_text())["rows"]}
+    cnn = rows["Figure 5, single CNN"]
+    assert cnn["verdict"] == "gap not from selection"
+    assert "members agree" in cnn["measurement"] and "task 3 seed 0 (cnn 0.500" in cnn["measurement"]
+    assert "cnn equals perfect run for run" in cnn["measurement"]
+    assert (tmp_path / "out" / "figure6_selection.png").is_file()
