@@ -87,3 +87,22 @@ def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):
     run["config"]["planted_k"] = 2
     path, rows = k_figure([run], tmp_path)
     assert path.is_file() and rows[0]["k"] == 2 and rows[0]["steps_to"] == 14500  # one 0.0 and nineteen 0.9 average 0.855
+
+
+def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
+    from hypcli.experiments.sweep import load_spec, plan
+
+    def agents(name: str) -> list[dict]:
+        return [c.config for c in plan(load_spec(name, runs=tmp_path)) if c.stage.type == "run-agent"]
+
+    planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
+    assert len(planted) == 28 and {c["planted_k"] for c in planted} == {3}
+    assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
+    assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
+    ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
+    assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
+    redundancy = agents("doormultikey-redundancy")
+    assert sorted({c["policies"] for c in redundancy}) == [1, 3] and len(redundancy) == 28
+    paper = agents("doormultikey-paper-regime")
+    assert {c["method"] for c in paper} == {"perfect", "flat-dqn", "flat-ppo", "cnn", "standard", "divdis"}
+    assert len(paper) == 6 * 14 + 14

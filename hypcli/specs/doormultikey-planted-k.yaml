@@ -1,0 +1,39 @@
+# The cost of hypotheses (issue 24): planted ensembles with K = 1, 2, 3, 5 and 10 members per
+# subgoal, every decoy of one kind, PPO's choice, beside perfect terminations. `decoys` is the
+# hardest kind the K=3 runs (doormultikey-planted) find: set it with --var decoys=KIND once
+# they have run; `shifted` (the true predicate one cell off, so its option learns to stop next
+# to the key, door or goal) is the default guess. Three test tasks, seeds 0 and 1; seeds
+# 100-199 are never touched. The report draws env steps to 0.8 against K (k_steps.png).
+# Run: hyp sweep doormultikey-planted-k   (--dry-run lists the cells and their cost)
+name: doormultikey-planted-k
+runs: runs/minigrid-planted-k
+vars:
+  steps: 100000
+  decoys: shifted
+axes:
+  k: [1, 2, 3, 5, 10]
+  task: [4, 6, 9]
+  seed: [0, 1]
+stages:
+  - name: perfect
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+  - name: planted
+    type: run-agent
+    over: [k, seed, task]
+    key: "planted-k{k}-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: "{k}"
+      decoys: "{decoys}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+  - name: report
+    type: report
