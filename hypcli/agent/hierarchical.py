@@ -224,6 +224,9 @@ TERMINATION_FIELDS = ("skill", "x", "y", "fired", "truth", "steps", "env_step")
 class HierarchicalAgent:
     """A controller (pfrl PPO, or DQN for flat-dqn) over skills (options or primitive actions)."""
 
+    planted: dict[str, Any] | None = None  # class defaults, so agents checkpointed before these
+    bandit: MemberBandit | None = None     # existed resume as they ran
+
     def __init__(self, config: AgentConfig, env: DoorMultiKeyEnv) -> None:
         if config.method not in METHODS:
             raise HypError(f"unknown method '{config.method}'; choose one of {', '.join(METHODS)}")
@@ -236,8 +239,8 @@ class HierarchicalAgent:
         self.config, self.env = config, env
         renderer = env.renderer
         self.options = None
-        self.planted: dict[str, Any] | None = None  # planted: where the true members sit
-        self.bandit: MemberBandit | None = None
+        self.planted = None  # planted: where the true members sit
+        self.bandit = None
         self.step = 0
         if config.method.startswith("flat-"):
             if config.classifiers is not None or config.options_dir is not None:
