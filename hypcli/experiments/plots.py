@@ -63,6 +63,19 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     return runs
 
 
+def run_label(run: dict[str, Any]) -> str:
+    """A run's method, with the settings that make it another line: a planted run's K, a
+    selection rule other than PPO's, more than one policy per termination."""
+    config, label = run["config"], run["method"]
+    if label == "planted":
+        label += f" K={config.get('planted_k', 3)}"
+    if config.get("selection", "ppo") != "ppo":
+        label += f" {config['selection']}"
+    if int(config.get("policies", 1)) > 1:
+        label += f" x{config['policies']} policies"
+    return label
+
+
 def reward_curve(episodes: list[list[float]], grid: np.ndarray, window: float) -> np.ndarray:
     """Mean reward of the episodes that ended in (x - window, x], for each x of `grid`.
 
@@ -84,20 +97,21 @@ def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Pa
     steps = max(r["summary"]["steps"] for r in runs)
     grid = np.linspace(steps / points, steps, points)
     window = steps / 10
-    methods = [m for m in METHOD_ORDER if any(r["method"] == m for r in runs)]
+    methods = sorted({run_label(r): METHOD_ORDER.index(r["method"]) for r in runs}.items(),
+                     key=lambda item: (item[1], item[0]))
     fig, ax = plt.subplots(figsize=(7, 4.2))
     table = []
-    for method in methods:
+    for method, order in methods:
         curves = np.stack([reward_curve(r["records"]["episodes"], grid, window)
-                           for r in runs if r["method"] == method])
+                           for r in runs if run_label(r) == method])
         mean = curves.mean(axis=0)
         se = curves.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
-        ax.plot(grid, mean, LINE_STYLES[method], label=f"{method} (n={len(curves)})")
+        ax.plot(grid, mean, LINE_STYLES[METHOD_ORDER[order]], label=f"{method} (n={len(curves)})")
         ax.fill_between(grid, mean - se, mean + se, alpha=0.2)
-        finals = [r["summary"]["final_mean_reward"] for r in runs if r["method"] == method]
+        finals = [r["summary"]["final_mean_reward"] for r in runs if run_label(r) == method]
         table.append({"method": method, "runs": len(curves), "final_mean_reward": float(np.mean(finals)),
                       "final_se": float(np.std(finals, ddof=1) / np.sqrt(len(finals))) if len(finals) > 1 else 0.0,
-                      "tasks": sorted({int(r["task_seed"]) for r in runs if r["method"] == method})})
+                      "tasks": sorted({int(r["task_seed"]) for r in runs if run_label(r) == method})})
     ax.set_xlabel("env steps")
     ax.set_ylabel(f"episode reward (mean over last {window:.0f} steps)")
     ax.set_title("DoorMultiKey, held-out tasks: reward over training (band: standard error)")

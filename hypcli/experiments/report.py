@@ -246,11 +246,13 @@ def figure3_row(results: dict[str, Any] | None) -> Row:
 
 
 def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
+    from hypcli.experiments.plots import run_label
+
     finals: dict[str, list[float]] = {}
     where: dict[str, set[tuple[int, int]]] = {}
     for r in runs:
-        finals.setdefault(r["method"], []).append(float(r["summary"]["final_mean_reward"]))
-        where.setdefault(r["method"], set()).add((int(r["seed"]), int(r["task_seed"])))
+        finals.setdefault(run_label(r), []).append(float(r["summary"]["final_mean_reward"]))
+        where.setdefault(run_label(r), set()).add((int(r["seed"]), int(r["task_seed"])))
 
     def measured(methods: tuple[str, ...]) -> str:
         parts = []
@@ -258,7 +260,7 @@ def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
             if m in finals:
                 seeds = sorted({s for s, _ in where[m]})
                 tasks = sorted({t for _, t in where[m]})
-                steps = sorted({int(r["summary"]["steps"]) for r in runs if r["method"] == m})
+                steps = sorted({int(r["summary"]["steps"]) for r in runs if run_label(r) == m})
                 parts.append(f"{m} {fmt(finals[m])} ({len(seeds)} seed{'s' * (len(seeds) > 1)}, tasks "
                              f"{','.join(map(str, tasks))}; {'/'.join(f'{s:,}' for s in steps)} "
                              f"env steps)")
@@ -431,7 +433,9 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
 def gap_sources(runs: list[dict[str, Any]]) -> str:
     """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, and whether
     cnn equals perfect run for run (then the gap is the ensembles' extra policies)."""
-    final = {(r["method"], int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
+    from hypcli.experiments.plots import run_label
+
+    final = {(run_label(r), int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
              for r in runs}
     pairs = sorted({(t, s) for m, t, s in final if m == "cnn"})
     gaps = []

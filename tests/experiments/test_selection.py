@@ -106,3 +106,12 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     paper = agents("doormultikey-paper-regime")
     assert {c["method"] for c in paper} == {"perfect", "flat-dqn", "flat-ppo", "cnn", "standard", "divdis"}
     assert len(paper) == 6 * 14 + 14
+
+
+def test_runs_of_other_settings_get_their_own_figure5_line():
+    from hypcli.experiments.plots import run_label
+
+    assert run_label({"method": "perfect", "config": {"grid_size": 8}}) == "perfect"
+    assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"
+    assert run_label({"method": "planted", "config": {"planted_k": 10, "selection": "bandit"}}) \
+        == "planted K=10 bandit"
