@@ -427,6 +427,9 @@ def run_fields(config: AgentConfig, agent: HierarchicalAgent) -> dict[str, Any]:
               "summary": summarize(agent.records, agent.step)}
     if agent.planted is not None:
         fields["planted"] = agent.planted
+    if agent.bandit is not None:  # the posterior each member's draws came from
+        fields["bandit"] = {"successes": agent.bandit.successes.tolist(),
+                            "failures": agent.bandit.failures.tolist()}
     return fields
 
 

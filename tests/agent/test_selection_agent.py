@@ -84,7 +84,10 @@ def test_bandit_controller_chooses_subgoals_and_records_members(tmp_path: Path) 
     out = run_agent(tiny("planted", tmp_path / "b", steps=400, selection="bandit"), show_progress=False)
     records = json.loads((out / "records.json").read_text())
     assert len(records["choices"]) == 15 and sum(records["choices"]) > 0
-    assert json.loads((out / "run.json").read_text())["config"]["selection"] == "bandit"
+    run = json.loads((out / "run.json").read_text())
+    assert run["config"]["selection"] == "bandit"
+    scored = np.add(run["bandit"]["successes"], run["bandit"]["failures"])
+    assert len(scored) == 15 and (scored <= np.array(records["choices"])).all() and scored.sum() > 0
 
 
 def test_bandit_learns_the_member_that_leads_to_reward() -> None:
