@@ -117,10 +117,10 @@ def train_summary(run: ClassifierRun) -> Table:
 def eval_command(run_path: Path, data: list[Path], json_out: Path | None, best_by: str,
                  threshold: float, console: Console) -> Path:
     from hypcli.classifiers import load_classifier_run
-    from hypcli.classifiers.evaluate import default_json_path, evaluate_run, save_json, tables
+    from hypcli.classifiers.evaluate import (EvalConfig, default_json_path, evaluate_run, save_json,
+                                             tables)
 
-    if not 0.0 < threshold < 1.0:
-        raise HypError(f"--threshold must be between 0 and 1, not {threshold}")
+    EvalConfig(best_by=best_by, threshold=threshold)  # refused before the run is loaded
     run = load_classifier_run(run_path)
     path = json_out or default_json_path(run, data)
     with claim_output(path, folder=False):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
@@ -13,6 +12,7 @@ import yaml
 from hypcli.classifiers.model import ARCHS
 from hypcli.errors import HypError
 from hypcli.settings import build, given
+from hypcli.validation import Count, NonNegative, Positive, Seed, check, one_of
 
 METHODS = ("cnn", "standard", "divdis", "dbat")
 """cnn: one classifier; standard: k members diverse only by initialisation; divdis: k members
@@ -31,32 +31,32 @@ class ClassifierConfig:
     """cnn, standard, divdis or dbat."""
     subgoals: tuple[str, ...] = ()
     """The subgoals trained: a subgoal, a comma-separated list, or 'all'."""
-    seed: int = 0
+    seed: Seed = 0
     """Seed of init and batches."""
     arch: str = "nature"
     """The network: minigrid (the authors'), nature (Nature-DQN-like), small or cells-max.
 
     See `hypcli.classifiers.model.ARCHS`."""
-    members: int = 3
+    members: Count = 3
     """Members per subgoal (k); cnn always trains 1."""
-    lr: float = 2e-4
+    lr: Positive = 2e-4
     """Adam learning rate."""
-    diversity_weight: float = 1e-4
+    diversity_weight: NonNegative = 1e-4
     """Weight of the DivDis (or D-BAT) diversity term."""
-    marginal_weight: float = 0.0
+    marginal_weight: NonNegative = 0.0
     """Weight of DivDis's marginal regulariser, KL(member's mean prediction || label
     frequencies) on unlabeled data; the paper has none."""
-    l2: float = 1e-4
+    l2: NonNegative = 1e-4
     """L2 regularisation (Adam weight_decay)."""
-    batch_size: int = 64
+    batch_size: Count = 64
     """Labeled samples per step."""
-    unlabeled_batch_size: int = 64
+    unlabeled_batch_size: Count = 64
     """Unlabeled samples per step (divdis, dbat)."""
-    epochs: int = 30
+    epochs: Count = 30
     """Passes over the labeled data (dbat: per member)."""
     class_weights: str = "balanced"
     """balanced (positives and negatives weigh the same) or none."""
-    threads: int | None = None
+    threads: Count | None = None
     """torch threads; None leaves torch's."""
     preset: str = ""
     """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
@@ -80,33 +80,19 @@ class ClassifierConfig:
         """A stored config (a run's config.yaml, a sweep cell's), every key a field."""
         return build(cls, record, what)
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     def validate(self) -> ClassifierConfig:
         """Check every field; raises HypError naming the first bad one."""
-        if self.method not in METHODS:
-            raise HypError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
-        if self.arch not in ARCHS:
-            raise HypError(f"unknown arch '{self.arch}' (known: {', '.join(ARCHS)})")
-        if self.class_weights not in CLASS_WEIGHTS:
-            raise HypError(f"unknown class_weights '{self.class_weights}' "
-                           f"(known: {', '.join(CLASS_WEIGHTS)})")
-        for name in ("members", "batch_size", "unlabeled_batch_size", "epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise HypError(f"{name} must be a positive integer, not {value!r}")
+        one_of("method", self.method, METHODS)
+        one_of("arch", self.arch, tuple(ARCHS))
+        one_of("class_weights", self.class_weights, CLASS_WEIGHTS)
+        check(self)
         if self.method in ("standard", "divdis", "dbat") and self.members < 2:
             raise HypError(f"method {self.method} needs at least 2 members (use cnn for one)")
         for name in ("lr", "diversity_weight", "marginal_weight", "l2"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0 \
-                    or not math.isfinite(value):  # a preset may hold .nan or .inf
-                raise HypError(f"{name} must be a finite non-negative number, not {value!r}")
-            setattr(self, name, float(value))
-        if self.lr <= 0:
-            raise HypError("lr must be positive")
-        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
-            raise HypError(f"threads must be a positive integer, not {self.threads!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise HypError(f"seed must be a non-negative integer, not {self.seed!r}")
+            setattr(self, name, float(getattr(self, name)))
         return self
 
 

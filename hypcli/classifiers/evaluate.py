@@ -14,8 +14,9 @@ in balanced accuracy).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from rich.table import Table
@@ -23,11 +24,26 @@ from rich.table import Table
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
 from hypcli.provenance import provenance, sha256, write_json
+from hypcli.validation import Range, check, one_of
 
 METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
 DEFAULT_BEST_BY = "balanced_accuracy"
 TASK_FIELDS = {"minigrid": "task_seed"}
 """The per-sample state field that names a sample's task, per domain (none: no per-task part)."""
+
+
+@dataclass
+class EvalConfig:
+    """What an evaluation of a classifier run takes (`hyp eval-classifiers`, a sweep's cell)."""
+
+    best_by: str = DEFAULT_BEST_BY
+    """Metric that picks the best member: balanced_accuracy, accuracy, precision, recall."""
+    threshold: Annotated[float, Range(0.0, 1.0, open_lo=True, open_hi=True)] = 0.5
+    """Probability above which a member says 'holds'."""
+
+    def __post_init__(self) -> None:
+        one_of("best_by", self.best_by, METRICS)
+        check(self)
 
 
 def binary_metrics(prob: np.ndarray, labels: np.ndarray, threshold: float = 0.5) -> dict[str, Any]:
@@ -98,8 +114,7 @@ def evaluate_run(run: ClassifierRun, files: list[Path], best_by: str = DEFAULT_B
     """The evaluation record of `run` on each file (what the JSON holds)."""
     from hypcli.data.schema import open_dataset
 
-    if best_by not in METRICS:
-        raise HypError(f"unknown metric '{best_by}' for --best-by (known: {', '.join(METRICS)})")
+    EvalConfig(best_by=best_by, threshold=threshold)  # refuses a bad metric or threshold
     if not files:
         raise HypError("no data to evaluate on: pass --data FILE (one or more)")
     training = {r.get("sha256"): r.get("used_as") for r in run.data_records()}

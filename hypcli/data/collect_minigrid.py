@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from hypcli.envs.doormultikey import (DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, STATE_
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.progress import progress_bar
+from hypcli.validation import Count, Natural, Range, Seed, check
 
 RENDER_BATCH = 512
 
@@ -26,22 +28,25 @@ RENDER_BATCH = 512
 class MiniGridCollectConfig:
     """Options of one `hyp collect minigrid` run."""
 
-    seeds: list[int] = field(default_factory=lambda: [0])
+    seeds: list[Seed] = field(default_factory=lambda: [0])
     """Task seeds (layouts): '0', '1,2' or '3-9'."""
     out: Path = Path("datasets/doormultikey-labeled.h5")
     """Output HDF5 file."""
     unlabeled: bool = False
     """Mark the file as unlabeled: its true labels are kept for evaluation only."""
-    random_placements: int = 500
+    random_placements: Natural = 500
     """Random agent/key/door placements per seed, beyond the systematic states."""
-    rng_seed: int = 0
+    rng_seed: Seed = 0
     """Seed of the random placements."""
-    size: int = 8
+    size: Annotated[int, Range(6)] = 8
     """Side of the DoorMultiKey grid."""
-    tile_size: int = 10
+    tile_size: Count = 10
     """Pixels per grid cell of the rendered frames."""
     force: bool = False
     """Overwrite an existing output file."""
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def _state(agent: tuple[int, int], direction: int, carrying: int, door: int,

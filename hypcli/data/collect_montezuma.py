@@ -28,6 +28,7 @@ from hypcli.envs.montezuma import (CLIMB_MAX_STEPS, CLIMB_WAITS, DOWN, FIRE, LEF
                                    climb_down)
 from hypcli.errors import HypError
 from hypcli.progress import progress_bar
+from hypcli.validation import Natural, Seed, check
 
 EXPLORE_ACTIONS = np.array([NOOP, UP, DOWN, LEFT, RIGHT, FIRE, LEFTFIRE, RIGHTFIRE])
 PLACEMENT_ACTIONS = np.array([NOOP, NOOP, UP, DOWN, LEFT, RIGHT])
@@ -49,18 +50,21 @@ class MontezumaCollectConfig:
     unlabeled: bool = False
     """Mark the file as unlabeled (labels kept for evaluation only); rooms without ladders are
     allowed."""
-    seed: int = 0
+    seed: Seed = 0
     """Seed of the placements and random walks."""
-    offset: int = 14
+    offset: Natural = 14
     """Placements at x offsets -OFFSET..+OFFSET around each ladder base and top."""
-    placement_steps: int = 6
+    placement_steps: Natural = 6
     """Random steps recorded after each placement."""
-    explore_episodes: int = 16
+    explore_episodes: Natural = 16
     """Random walks per room."""
-    explore_steps: int = 40
+    explore_steps: Natural = 40
     """Steps per random walk."""
     force: bool = False
     """Overwrite an existing output file."""
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def resolve_rooms(rooms: list[int] | None, unlabeled: bool) -> list[int]:
@@ -232,9 +236,6 @@ class CollectResult:
 def collect_montezuma(config: MontezumaCollectConfig, show_progress: bool = True) -> CollectResult:
     """Collect, label and write one Montezuma ClimbDownLadder dataset."""
     rooms = resolve_rooms(config.rooms, config.unlabeled)
-    if config.offset < 0 or config.placement_steps < 0 or config.explore_episodes < 0 \
-            or config.explore_steps < 0:
-        raise HypError("offset, placement steps, explore episodes and explore steps must be >= 0")
     if Path(config.out).exists() and not config.force:
         raise HypError(f"{config.out} exists; pass --force to overwrite it")
     sim = MontezumaSim(seed=config.seed)

@@ -283,9 +283,12 @@ def _build_eval_classifiers(params: dict[str, Any], folder: Path) -> dict[str, A
         raise HypError(f"eval-classifiers: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
     if "run" not in params or not params.get("data"):
         raise HypError("eval-classifiers: 'run' (a classifier run) and 'data' (datasets) are required")
+    from hypcli.classifiers.evaluate import EvalConfig
+
     data = params["data"] if isinstance(params["data"], list) else [params["data"]]
+    settings = EvalConfig(**{k: params[k] for k in ("best_by", "threshold") if k in params})
     return {"run": str(params["run"]), "data": [str(d) for d in data],
-            "best_by": params.get("best_by", "balanced_accuracy"), "threshold": float(params.get("threshold", 0.5))}
+            "best_by": settings.best_by, "threshold": float(settings.threshold)}
 
 
 def _run_eval_classifiers(config: dict[str, Any], folder: Path) -> Path:
