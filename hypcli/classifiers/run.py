@@ -205,9 +205,18 @@ def load_classifier_run(path: str | Path) -> ClassifierRun:
     config = read_config(path)
     obj = load_torch(path / MODEL_FILE, MODEL_FORMAT)
     model = model_from_state(obj, path / MODEL_FILE)
-    k = int(record.get("k", 0))
-    subgoals = tuple(record.get("subgoals", ()))
-    if not subgoals or k < 1 or model.members != len(subgoals) * k:
+    k, subgoals = record.get("k"), record.get("subgoals")
+    stated = {"domain": record.get("domain"), "method": record.get("method"), "k": k,
+              "subgoals": tuple(subgoals) if isinstance(subgoals, list) else subgoals}
+    held = {"domain": config.domain, "method": config.method, "k": config.k,
+            "subgoals": config.subgoals}
+    wrong = next((name for name in held if stated[name] != held[name] or
+                  type(stated[name]) is not type(held[name])), None)
+    if wrong is not None:
+        raise HypError(f"{path}: {RUN_FILE} says {wrong} {stated[wrong]!r} but {CONFIG_FILE} "
+                       f"says {held[wrong]!r}; the run is damaged")
+    subgoals = tuple(subgoals)
+    if model.members != len(subgoals) * k:
         raise HypError(f"{path}: {MODEL_FILE} holds {model.members} members, run.json expects "
                        f"{len(subgoals)} subgoals x {k}")
     if list(obj.get("member_names", [])) != member_names(subgoals, k):

@@ -26,6 +26,7 @@ import csv
 import functools
 import io
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -435,6 +436,38 @@ def check_resume_data(out: Path, data: TrainingData) -> None:
                        f"(compare {out / DATA_FILE})")
 
 
+OPTIMIZER_COPIES = 4
+"""Floats held per network weight in training: the weight, its gradient, Adam's two moments."""
+
+
+def available_memory() -> int:
+    """Bytes of memory this process may still take (MemAvailable; all of it where unknown)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_fits(config: ClassifierConfig, data: TrainingData) -> None:
+    """Refuse an ensemble whose weights, gradients and Adam moments alone exceed the memory
+    available, before anything is allocated or written (the network is sized on torch's
+    meta device, which holds no data)."""
+    with torch.device("meta"):
+        one = EnsembleCNN(config.arch, data.obs_shape, 1)
+    floats = sum(t.numel() for t in one.member_tensors())
+    members = len(data.subgoals) * config.k
+    needed = members * floats * 4 * OPTIMIZER_COPIES
+    have = available_memory()
+    if needed > have:
+        raise HypError(f"{members:,} members ({config.k:,} x {len(data.subgoals)} subgoals) of the "
+                       f"{config.arch} network need at least {needed:,} bytes "
+                       f"({needed / 2**30:,.1f} GiB) for weights and optimizer state; "
+                       f"{have / 2**30:,.1f} GiB are available")
+
+
 def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *,
                       resume: bool = False, force: bool = False, show_progress: bool = True,
                       progress: OnProgress | None = None) -> ClassifierRun:
@@ -450,6 +483,7 @@ def train_classifiers(config: ClassifierConfig, data: TrainingData, out: Path, *
     out = Path(out)
     config.subgoals = tuple(data.subgoals)
     config.validate()
+    check_fits(config, data)
     if resume:
         record = read_run_record(out)
         config = check_resume_config(read_config(out), config)

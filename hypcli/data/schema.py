@@ -139,6 +139,8 @@ def write_dataset(path: Path, *, domain: str, role: str, env_id: str, seeds: lis
     if role not in ROLES:
         raise DatasetError(f"unknown role '{role}' (known: {', '.join(ROLES)})")
     _check_arrays(domain, observations, labels, state, str(path))
+    if len(observations) == 0:
+        raise DatasetError(f"{path}: no states to write")
     prov = provenance()
     n = len(observations)
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
@@ -225,15 +227,27 @@ def open_dataset(path: str | Path, *, load_observations: bool = True) -> Subgoal
             state = {name: _member(f, f"state/{name}", h5py.Dataset, where)[()]
                      for name in f["state"]}
             attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+            dataset_name = str(_attr(f, "dataset_id", where))
+            seeds = _seeds(_attr(f, "seeds", where), where)
     except DatasetError:
         raise
     except (OSError, KeyError, ValueError, RuntimeError) as exc:
         raise DatasetError(f"{where}: cannot read the file ({exc.__class__.__name__}: "
                            f"{str(exc).splitlines()[0] if str(exc) else 'corrupt data'})") from None
     _check_arrays(domain, observations, labels, state, where)
+    if len(observations) == 0:
+        raise DatasetError(f"{where}: holds no states")
     for name, arr in labels.items():
         if not np.isin(arr, (-1, 0, 1)).all():
             raise DatasetError(f"{where}: labels/{name} holds values other than -1, 0 and 1")
-    return SubgoalDataset(path=path, domain=domain, role=role, dataset_id=str(attrs["dataset_id"]),
-                          seeds=[int(s) for s in np.atleast_1d(attrs["seeds"])],
-                          observations=observations, labels=labels, state=state, attrs=attrs)
+    return SubgoalDataset(path=path, domain=domain, role=role, dataset_id=dataset_name,
+                          seeds=seeds, observations=observations, labels=labels, state=state,
+                          attrs=attrs)
+
+
+def _seeds(value: Any, where: str) -> list[int]:
+    """The `seeds` attribute, which must hold integers."""
+    seeds = np.atleast_1d(np.asarray(value))
+    if seeds.ndim != 1 or seeds.dtype.kind not in "iu":
+        raise DatasetError(f"{where}: attribute 'seeds' must hold integers, not {value!r}")
+    return [int(s) for s in seeds]
