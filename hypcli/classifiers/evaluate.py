@@ -21,9 +21,10 @@ from typing import Annotated, Any
 import numpy as np
 from rich.table import Table
 
+from hypcli.atomic import write_json
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
-from hypcli.provenance import provenance, sha256, write_json
+from hypcli.provenance import provenance, sha256
 from hypcli.validation import Range, check, one_of
 
 METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
