@@ -17,6 +17,7 @@ from rich.console import Console
 from hypcli import __version__
 from hypcli.agent.hierarchical import AgentConfig
 from hypcli.classifiers.config import ClassifierConfig
+from hypcli.classifiers.evaluate import EvalConfig
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.envs.ladders import PAPER_ROOM_STEPS
@@ -27,6 +28,7 @@ from hypcli.options import DQNConfig
 from hypcli.options.train import TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, field_type, given, option
+from hypcli.validation import MAX_SEED
 
 app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
@@ -36,10 +38,6 @@ app.add_typer(collect_app, name="collect")
 
 out = Console()
 err = Console(stderr=True)
-
-
-MAX_SEED = 2**31 - 1
-"""The largest seed: task seeds are stored as int32, and every RNG hypcli seeds takes it."""
 
 
 def parse_seeds(text: str, what: str = "seeds") -> list[int]:
@@ -92,8 +90,8 @@ def collect_minigrid_cmd(
     seeds: str = option(MiniGridCollectConfig, "seeds"),
     out_path: Path = option(MiniGridCollectConfig, "out", "--out"),
     unlabeled: bool = option(MiniGridCollectConfig, "unlabeled", "--unlabeled"),
-    random_placements: int = option(MiniGridCollectConfig, "random_placements", lo=0),
-    rng_seed: int = option(MiniGridCollectConfig, "rng_seed", lo=0, hi=MAX_SEED),
+    random_placements: int = option(MiniGridCollectConfig, "random_placements"),
+    rng_seed: int = option(MiniGridCollectConfig, "rng_seed"),
     force: bool = option(MiniGridCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
@@ -137,11 +135,11 @@ def collect_montezuma_cmd(
         "every ladder room (labeled), every room 0-23 (--unlabeled)")),
     out_path: Path = option(MontezumaCollectConfig, "out", "--out"),
     unlabeled: bool = option(MontezumaCollectConfig, "unlabeled", "--unlabeled"),
-    seed: int = option(MontezumaCollectConfig, "seed", lo=0, hi=MAX_SEED),
-    offset: int = option(MontezumaCollectConfig, "offset", lo=0),
-    placement_steps: int = option(MontezumaCollectConfig, "placement_steps", lo=0),
-    explore_episodes: int = option(MontezumaCollectConfig, "explore_episodes", lo=0),
-    explore_steps: int = option(MontezumaCollectConfig, "explore_steps", lo=0),
+    seed: int = option(MontezumaCollectConfig, "seed"),
+    offset: int = option(MontezumaCollectConfig, "offset"),
+    placement_steps: int = option(MontezumaCollectConfig, "placement_steps"),
+    explore_episodes: int = option(MontezumaCollectConfig, "explore_episodes"),
+    explore_steps: int = option(MontezumaCollectConfig, "explore_steps"),
     force: bool = option(MontezumaCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
@@ -185,7 +183,7 @@ def train_classifiers_cmd(
         help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
     subgoal: Optional[str] = option(ClassifierConfig, "subgoals", "--subgoal", omitted="all"),
     method: Optional[str] = option(ClassifierConfig, "method", omitted="divdis"),
-    seed: Optional[int] = option(ClassifierConfig, "seed", lo=0, hi=MAX_SEED, omitted="0"),
+    seed: Optional[int] = option(ClassifierConfig, "seed", omitted="0"),
     out_path: Annotated[Optional[Path], typer.Option(
         "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
     preset: Optional[str] = option(ClassifierConfig, "preset", omitted="the data's domain"),
@@ -226,11 +224,8 @@ def eval_classifiers_cmd(
     data: Annotated[list[Path], typer.Option(help="Dataset(s) to evaluate on (repeat for several).")],
     json_out: Annotated[Optional[Path], typer.Option(
         "--json", help="JSON output. (default: RUN/eval/<data stems>.json)")] = None,
-    best_by: Annotated[str, typer.Option(
-        help="Metric that picks the best member: balanced_accuracy, accuracy, precision, recall.")]
-        = "balanced_accuracy",
-    threshold: Annotated[float, float_option("Probability above which a member says 'holds'.")]
-        = 0.5,
+    best_by: str = option(EvalConfig, "best_by"),
+    threshold: float = option(EvalConfig, "threshold"),
 ) -> None:
     """Accuracy, balanced accuracy, precision and recall per member, dataset and subgoal."""
     from hypcli.classifiers.commands import eval_command
@@ -259,11 +254,10 @@ def saliency_cmd(
 
 
 DQN_SETTINGS: dict[str, dict[str, Any]] = {
-    "count_bonus": {"lo": 0.0}, "exploration": {}, "count_over": {},
-    "epsilon_decay_steps": {"lo": 1}, "replay_start_size": {"lo": 1},
-    "target_update_interval": {"lo": 1}, "epsilon_from_reward": {},
-    "epsilon_rewards": {"lo": 1}}
-"""The options' DQN settings that train-options and run-agent take, with their bounds."""
+    "count_bonus": {}, "exploration": {}, "count_over": {}, "epsilon_decay_steps": {},
+    "replay_start_size": {}, "target_update_interval": {}, "epsilon_from_reward": {},
+    "epsilon_rewards": {}}
+"""The options' DQN settings that train-options and run-agent take."""
 
 
 def with_dqn_settings(command: Callable[..., None]) -> Callable[..., None]:
@@ -291,12 +285,12 @@ def with_dqn_settings(command: Callable[..., None]) -> Callable[..., None]:
 def train_options_cmd(
     out_path: Path = option(TrainOptionsConfig, "out", "--out"),
     classifiers: Optional[Path] = option(TrainOptionsConfig, "classifiers"),
-    task_seed: int = option(TrainOptionsConfig, "task_seed", lo=0, hi=MAX_SEED),
-    steps: int = option(TrainOptionsConfig, "steps", lo=1),
-    seed: int = option(TrainOptionsConfig, "seed", lo=0, hi=MAX_SEED),
-    timeout: int = option(TrainOptionsConfig, "timeout", lo=1),
-    eval_episodes: int = option(TrainOptionsConfig, "eval_episodes", lo=1),
-    chain_starts: float = option(TrainOptionsConfig, "chain_starts", lo=0.0, hi=1.0),
+    task_seed: int = option(TrainOptionsConfig, "task_seed"),
+    steps: int = option(TrainOptionsConfig, "steps"),
+    seed: int = option(TrainOptionsConfig, "seed"),
+    timeout: int = option(TrainOptionsConfig, "timeout"),
+    eval_episodes: int = option(TrainOptionsConfig, "eval_episodes"),
+    chain_starts: float = option(TrainOptionsConfig, "chain_starts"),
     subgoals: Optional[str] = option(TrainOptionsConfig, "subgoals"),
     learning: str = option(TrainOptionsConfig, "learning"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
@@ -311,7 +305,7 @@ def train_options_cmd(
     from hypcli.options.train import run_train_options
 
     torch.set_num_threads(threads)
-    names = tuple(s.strip() for s in subgoals.split(",")) if subgoals else None
+    names = tuple(s.strip() for s in subgoals.split(",")) if subgoals is not None else None
     config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
                                 seed=seed, timeout=timeout, eval_episodes=eval_episodes,
                                 chain_starts=chain_starts, subgoals=names, learning=learning,
@@ -336,17 +330,17 @@ def run_agent_cmd(
     method: str = option(AgentConfig, "method"),
     out_path: Path = option(AgentConfig, "out", "--out"),
     classifiers: Optional[Path] = option(AgentConfig, "classifiers"),
-    task_seed: int = option(AgentConfig, "task_seed", lo=0, hi=MAX_SEED),
-    steps: int = option(AgentConfig, "steps", lo=1),
-    seed: int = option(AgentConfig, "seed", lo=0, hi=MAX_SEED),
-    timeout: int = option(AgentConfig, "timeout", lo=1),
+    task_seed: int = option(AgentConfig, "task_seed"),
+    steps: int = option(AgentConfig, "steps"),
+    seed: int = option(AgentConfig, "seed"),
+    timeout: int = option(AgentConfig, "timeout"),
     learning: str = option(AgentConfig, "learning"),
     mask: bool = option(AgentConfig, "mask", "--mask/--no-mask"),
     random_start: bool = option(AgentConfig, "random_start", "--random-start/--no-random-start"),
     options: Optional[Path] = option(AgentConfig, "options_dir", "--options"),
-    max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps", lo=1),
+    max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    checkpoint_every: int = option(AgentConfig, "checkpoint_every", lo=1),
+    checkpoint_every: int = option(AgentConfig, "checkpoint_every"),
     resume: bool = option(AgentConfig, "resume", "--resume"),
     force: bool = option(AgentConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -526,6 +520,7 @@ def sweep_cmd(
 
     from hypcli.experiments.sweep import is_done, load_spec, plan, rate_assumptions, run_sweep
     from hypcli.progress import format_seconds
+    from hypcli.runfolder import check_output
 
     overrides = {}
     for item in set_vars or []:
@@ -534,6 +529,8 @@ def sweep_cmd(
             raise HypError(f"--set {item}: use NAME=VALUE, e.g. --set steps=50000")
         overrides[name.strip()] = yaml.safe_load(value)
     parsed = load_spec(spec, runs=runs, overrides=overrides)
+    if not dry_run or parsed.runs.is_file():  # a dry run writes nothing, but reads the folder
+        check_output(parsed.runs, folder=True)
     if dry_run:
         cells = plan(parsed)
         table = Table(title=f"{parsed.name}: {len(cells)} cells in {parsed.runs}")
@@ -574,7 +571,8 @@ def report_cmd(
     """Write report.md: each claim of the paper, our measurement, and whether it holds."""
     from hypcli.experiments.report import write_report
 
-    path = write_report(runs, out_dir)
+    with claim_output(out_dir, folder=True):
+        path = write_report(runs, out_dir)
     out.print(f"wrote {path}")
 
 

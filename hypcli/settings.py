@@ -102,7 +102,9 @@ class Setting:
 def option(config: type, name: str, *decls: str, lo: float | None = None, hi: float | None = None,
            omitted: str | None = None) -> Any:
     """A typer option for field `name` of `config`: its docstring as help, its default as the
-    default, and bounds [lo, hi] (int fields: typer's min/max; float fields: FiniteFloat).
+    default. Bounds [lo, hi] (int fields: typer's min/max; float fields: FiniteFloat) are for
+    configs that do not check their own (`hypcli.validation`); a checked config refuses a bad
+    value with the same line from the CLI as from a spec.
 
     With `omitted`, the option defaults to None and its help ends "(default: OMITTED)": for
     settings whose value, when not given, comes from elsewhere (a preset, a resumed run).
@@ -110,7 +112,7 @@ def option(config: type, name: str, *decls: str, lo: float | None = None, hi: fl
     """
     kind = field_type(config, name)
     bounds: dict[str, Any] = {}
-    if kind is float:
+    if kind is float and (lo is not None or hi is not None):
         bounds["parser"] = FiniteFloat(lo, hi)
     elif lo is not None or hi is not None:
         bounds.update(min=lo, max=hi)

@@ -129,7 +129,9 @@ def check_number(name: str, value: Any, kind: type, bound: Range | None = None) 
         return
     if bound is not None and bound.text():
         what = f"{what} {bound.text()}"
-    raise HypError(f"{name} must be {what}, not {value!r}")
+    number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    shown = float(value) if kind is float and number else value  # 7 from YAML reads as --x 7
+    raise HypError(f"{name} must be {what}, not {shown!r}")
 
 
 def one_of(name: str, value: Any, choices: tuple[str, ...]) -> None:

@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Annotated, Any, Protocol
 
 import numpy as np
 import torch
@@ -47,6 +47,7 @@ from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identi
 from hypcli.progress import progress_bar
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder, loading
+from hypcli.validation import Count, Fraction, NonNegative, Positive, Range, Seed, check, one_of
 
 METHODS = ("perfect", "cnn", "standard", "divdis", "flat-dqn", "flat-ppo")
 ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
@@ -56,30 +57,33 @@ ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
 class PPOConfig:
     """The paper's high-level PPO settings (lr is not given there; 2.5e-4 as for the options)."""
 
-    lr: float = 2.5e-4
+    lr: Positive = 2.5e-4
     """Adam learning rate."""
-    gamma: float = 0.9
+    gamma: Fraction = 0.9
     """Discount factor of the controller, per decision."""
-    lambd: float = 0.97
+    lambd: Fraction = 0.97
     """GAE lambda."""
-    entropy_coef: float = 0.01
+    entropy_coef: NonNegative = 0.01
     """Weight of the entropy bonus."""
-    update_interval: int = 100
+    update_interval: Count = 100
     """Decisions between PPO updates."""
-    batch_size: int = 64
+    batch_size: Count = 64
     """Decisions per minibatch."""
-    epochs: int = 10
+    epochs: Count = 10
     """Passes over each update's decisions."""
-    clip_eps: float = 0.2
+    clip_eps: Positive = 0.2
     """PPO clipping range of the probability ratio."""
-    max_grad_norm: float = 1.0
+    max_grad_norm: Positive = 1.0
     """Gradients are clipped to this norm."""
-    obs_clip_threshold: float = 5.0
+    obs_clip_threshold: Positive = 5.0
     """Normalised frames are clipped to +- this."""
-    hidden: int = 128
+    hidden: Count = 128
     """Units of the policy-value network's hidden layer."""
     standardize_advantages: bool = True
     """Standardise the advantages of each minibatch."""
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def make_ppo(config: PPOConfig, n_choices: int, renderer: LayoutRenderer, obs_shape: tuple[int, ...]):
@@ -137,13 +141,13 @@ class AgentConfig:
     """Output folder."""
     classifiers: Path | None = None
     """The classifier run whose members become options (divdis, standard, cnn)."""
-    task_seed: int = 3
+    task_seed: Seed = 3
     """The task (layout seed); use seeds the classifiers never saw (3-9)."""
-    steps: int = 200_000
+    steps: Count = 200_000
     """Env steps in all, option pretraining (--options) included."""
-    seed: int = 0
+    seed: Seed = 0
     """Seed of networks, exploration and replay."""
-    timeout: int = 10
+    timeout: Count = 10
     """Option timeout T_o in steps."""
     learning: str = "intra"
     """How options learn: intra (every option from every step, one shared replay) or separate
@@ -155,13 +159,13 @@ class AgentConfig:
     options_dir: Path | None = None
     """Start the options from `hyp train-options` output (its options/ folder or the run); its env
     steps count against --steps."""
-    grid_size: int = 8
+    grid_size: Annotated[int, Range(6)] = 8
     """Side of the DoorMultiKey grid."""
-    max_episode_steps: int | None = None
+    max_episode_steps: Count | None = None
     """Episode step limit, the same for every method (default: the env's, 10 x size^2)."""
     checkpoint: bool = True
     """Save the whole agent while it trains, so that a killed run resumes."""
-    checkpoint_every: int = 10_000
+    checkpoint_every: Count = 10_000
     """Save a checkpoint at the first episode end after every this many env steps (and on
     Ctrl-C)."""
     resume: bool = False
@@ -172,6 +176,18 @@ class AgentConfig:
     """The options' DQN settings."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """The controller's PPO settings."""
+
+    def __post_init__(self) -> None:
+        one_of("method", self.method, METHODS)
+        one_of("option learning", self.learning, LEARNING)
+        check(self)
+        if self.method.startswith("flat-") and (self.classifiers is not None or
+                                                self.options_dir is not None):
+            raise HypError(f"{self.method} uses primitive actions: drop --classifiers/--options")
+        if self.method == "perfect" and self.classifiers is not None:
+            raise HypError("perfect uses the ground-truth subgoals: drop --classifiers")
+        if self.method not in ("perfect", "flat-dqn", "flat-ppo") and self.classifiers is None:
+            raise HypError(f"method {self.method} needs --classifiers (a classifier run)")
 
 
 class Records:
@@ -206,24 +222,16 @@ class HierarchicalAgent:
     """A controller (pfrl PPO, or DQN for flat-dqn) over skills (options or primitive actions)."""
 
     def __init__(self, config: AgentConfig, env: DoorMultiKeyEnv) -> None:
-        if config.method not in METHODS:
-            raise HypError(f"unknown method '{config.method}'; choose one of {', '.join(METHODS)}")
-        if config.learning not in LEARNING:
-            raise HypError(f"unknown option learning '{config.learning}'; choose one of {', '.join(LEARNING)}")
         self.config, self.env = config, env
         renderer = env.renderer
         self.options = None
         self.step = 0
         if config.method.startswith("flat-"):
-            if config.classifiers is not None or config.options_dir is not None:
-                raise HypError(f"{config.method} uses primitive actions: drop --classifiers/--options")
             self.skills: list[Skill] = [PrimitiveSkill(a) for a in range(N_ACTIONS)]
         else:
             if config.method == "perfect":
                 terms, _ = load_terminations(None, renderer)
             else:
-                if config.classifiers is None:
-                    raise HypError(f"method {config.method} needs --classifiers (a classifier run)")
                 terms, found = load_terminations(config.classifiers, renderer)
                 if found != config.method:
                     raise HypError(f"{config.classifiers} is a '{found}' classifier run, "
@@ -373,32 +381,50 @@ def run_fields(config: AgentConfig, agent: HierarchicalAgent) -> dict[str, Any]:
             "summary": summarize(agent.records, agent.step)}
 
 
+RESUMABLE_CHANGES = ("out", "steps", "resume", "force")
+"""What a resumed run may be given otherwise than it was started with."""
+
+
+def check_same_settings(started: dict[str, Any], given: dict[str, Any], out: Path) -> None:
+    """Refuse to resume the run in `out` with any setting other than it was started with."""
+    def flat(record: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        return {k: v for key, value in record.items()
+                for k, v in (flat(value, f"{prefix}{key}.").items() if isinstance(value, dict)
+                             else [(f"{prefix}{key}", value)])}
+
+    before, now = flat(started), flat(given)
+    for key in sorted(set(before) | set(now)):
+        if key not in RESUMABLE_CHANGES and before.get(key) != now.get(key):
+            raise HypError(f"cannot resume: {out} was started with {key} {before.get(key)!r}, "
+                           f"not {now.get(key)!r}; give the same settings or start a new run")
+
+
 def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
     """Train one agent on task `task_seed` for `steps` env steps; write records and checkpoints.
 
     `run.json` says "training" until the run is complete. With `force`, an existing run in
-    `out` is replaced only once the new one is complete; `resume` continues it in place.
+    `out` is replaced only once the new one is complete; `resume` continues it in place, with
+    the settings it was started with, from its last checkpoint (a run killed before its first
+    checkpoint starts over).
     """
-    if config.steps < 1 or config.timeout < 1 or config.checkpoint_every < 1:
-        raise HypError("steps, timeout and checkpoint interval must be positive")
     if config.resume:
         run = RunFolder.resume(config.out, FORMAT, VERSION, WHAT)
         out = run.out
-        if not (out / "checkpoint" / CHECKPOINT).is_file():
-            raise HypError(f"cannot resume: {out} has no checkpoint")
         with loading(out, "a `hyp run-agent` output"):
-            saved_method, saved_task = run.record["config"]["method"], run.record["config"]["task_seed"]
-        if saved_method != config.method or saved_task != config.task_seed:
-            raise HypError(f"cannot resume: {out} is a {saved_method} run on task {saved_task}")
-        with loading(out, "a `hyp run-agent` checkpoint"):
-            agent = load_checkpoint(out)
-        if config.steps <= agent.step:
-            raise HypError(f"cannot resume: the run in {out} has taken {agent.step} steps already; "
-                           f"pass --steps above {agent.step} to continue it")
-        agent.config = replace(agent.config, steps=config.steps)
-        run.write(config=jsonable(agent.config))
-        _train(agent, run, show_progress)
-        return out
+            check_same_settings(run.record["config"], jsonable(config), out)
+        if (out / "checkpoint" / CHECKPOINT).is_file():
+            with loading(out, "a `hyp run-agent` checkpoint"):
+                agent = load_checkpoint(out)
+            if config.steps <= agent.step:
+                raise HypError(f"cannot resume: the run in {out} has taken {agent.step} steps "
+                               f"already; pass --steps above {agent.step} to continue it")
+            agent.config = replace(agent.config, steps=config.steps)
+            run.write(config=jsonable(agent.config))
+            _train(agent, run, show_progress)
+            return out
+        if run.record.get("status") != "training":
+            raise HypError(f"cannot resume: {out} has no checkpoint")
+        config = replace(config, resume=False, force=True)  # killed before its first checkpoint
     RunFolder(config.out, FORMAT, VERSION, WHAT).check_new(config.force, resumable=True)
     pfrl = import_pfrl()
     pfrl.utils.set_random_seed(config.seed)

@@ -63,7 +63,8 @@ def train_command(*, labeled: list[Path], unlabeled: list[Path], subgoal: str | 
             domain, data = load_training_data(labeled, unlabeled, ",".join(recorded.subgoals),
                                               recorded.method)
         else:
-            domain, data = load_training_data(labeled, unlabeled, subgoal or "all", settings["method"])
+            domain, data = load_training_data(labeled, unlabeled, "all" if subgoal is None else subgoal,
+                                              settings["method"])
             preset = settings.pop("preset", None)
             config = resolve_config(domain, preset, **settings)
             config.subgoals = data.subgoals

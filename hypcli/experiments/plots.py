@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,12 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
             rec, summary = data["records"], data["summary"]
             float(summary["steps"]) + float(summary["final_mean_reward"])
             int(data["task_seed"]) + int(data["seed"]) + int(data["config"]["grid_size"])
-            [(float(e[0]), float(e[1])) for e in rec["episodes"]]
+            numbers = [float(summary["final_mean_reward"]),
+                       *(float(x) for e in rec["episodes"] for x in e[:2])]
+            if not all(map(math.isfinite, numbers)):
+                raise HypError(f"{meta.parent}: the records hold a non-finite reward or step "
+                               f"({next(x for x in numbers if not math.isfinite(x))}); the run "
+                               f"is damaged")
             if len(rec["skills"]) != len(rec["choices"]) or data["method"] not in METHOD_ORDER:
                 raise ValueError("skills, choices or method do not fit")
         runs.append(data)

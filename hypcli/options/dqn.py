@@ -20,6 +20,7 @@ from hypcli.options.exploration import COUNT_OVER, EXPLORATION
 from hypcli.options.frames import Frames
 from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.provenance import NEUTRAL
+from hypcli.validation import Count, Fraction, NonNegative, Positive, check, one_of
 
 
 @dataclass
@@ -49,30 +50,30 @@ class DQNConfig:
     none at 200 (0.88-1.00). So the default is 200. Montezuma keeps 8 (not re-measured there).
     """
 
-    lr: float = 2.5e-4
+    lr: Positive = 2.5e-4
     """Adam learning rate."""
-    gamma: float = 0.9
+    gamma: Fraction = 0.9
     """Discount factor."""
-    batch_size: int = 32
+    batch_size: Count = 32
     """Transitions per DQN update."""
-    update_interval: int = 4
+    update_interval: Count = 4
     """Env steps between DQN updates."""
-    target_update_interval: int = 200
+    target_update_interval: Count = 200
     """DQN target sync interval, a multiple of the update interval 4 (paper: 10; 8 and 40 measured
     unstable)."""
-    replay_size: int = 100_000
+    replay_size: Count = 100_000
     """Transitions the replay buffer holds."""
-    replay_start_size: int = 1_000
+    replay_start_size: Count = 1_000
     """Transitions before DQN updates start."""
-    epsilon_start: float = 1.0
+    epsilon_start: Fraction = 1.0
     """Epsilon of epsilon-greedy at the first step."""
-    epsilon_end: float = 0.01
+    epsilon_end: Fraction = 0.01
     """Epsilon of epsilon-greedy after the decay."""
-    epsilon_decay_steps: int = 8_000
+    epsilon_decay_steps: Count = 8_000
     """Epsilon 1 -> 0.01 over this many steps."""
-    hidden: int = 128
+    hidden: Count = 128
     """Units of the Q-network's hidden layer (DoorMultiKey 128; Montezuma takes its scale's)."""
-    count_bonus: float = 0.0
+    count_bonus: NonNegative = 0.0
     """Exploration bonus b / sqrt(visits + 1) in the options' pseudo-reward (authors: 1e-4)."""
     count_over: str = "pose"
     """What the count bonus and the frontier explorer count: pose (cell, direction, carried key,
@@ -83,17 +84,15 @@ class DQNConfig:
     epsilon_from_reward: bool = True
     """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
     learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
-    epsilon_rewards: int = field(default=1, metadata={NEUTRAL: 1})
+    epsilon_rewards: Count = field(default=1, metadata={NEUTRAL: 1})
     """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
     measured worse on tasks 3-9)."""
 
     def __post_init__(self) -> None:
-        if self.count_over not in COUNT_OVER:
-            raise HypError(f"unknown count_over '{self.count_over}'; choose one of {', '.join(COUNT_OVER)}")
-        if self.exploration not in EXPLORATION:
-            raise HypError(f"unknown exploration '{self.exploration}'; choose one of {', '.join(EXPLORATION)}")
-        if self.epsilon_rewards < 1:
-            raise HypError(f"epsilon_rewards must be at least 1, not {self.epsilon_rewards}")
+        one_of("count_over", self.count_over, COUNT_OVER)
+        one_of("exploration", self.exploration, EXPLORATION)
+        check(self)
+        check_update_intervals(self)
 
     @classmethod
     def preset(cls, domain: str) -> DQNConfig:

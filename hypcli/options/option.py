@@ -169,6 +169,10 @@ class OptionSet:
                            f"({', '.join(o.name for o in self.options)})")
         if index["learning"] != self.learning:
             raise HypError(f"the options in {directory} learned with '{index['learning']}', not '{self.learning}'")
+        if index.get("timeout") != self.timeout:
+            raise HypError(f"the options in {directory} were trained with timeout "
+                           f"{index.get('timeout')}, not {self.timeout}; pass --timeout "
+                           f"{index.get('timeout')}")
         self.learner.load(directory)
         with open(directory / "visits.pkl", "rb") as fh:
             counts = pickle.load(fh)

@@ -207,7 +207,7 @@ def test_epsilon_rewards_starts_the_decay_at_that_reward() -> None:
     old_snapshot = epsilon_greedy(DQNConfig(), 4)  # older snapshots saved the step alone
     set_rewarded_steps([old_snapshot], [5])
     assert (old_snapshot.rewarded_at, old_snapshot.rewards) == (5, 1)
-    with pytest.raises(HypError, match="epsilon_rewards must be at least 1"):
+    with pytest.raises(HypError, match="epsilon_rewards must be an integer >= 1, not 0"):
         DQNConfig(epsilon_rewards=0)
 
 
