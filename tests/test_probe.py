@@ -1,6 +1,7 @@
-"""The hostile-user probe of issue 12, kept as tests: bad input gets one line on stderr, a
-non-zero exit and no traceback, and is refused before any work; plus the focused checks of
-locking, stale temporary files, --force replacement and diverging training."""
+"""The hostile-user probes of issues 12 and 28, kept as tests: bad input gets one line on stderr,
+a non-zero exit and no traceback, and is refused before any work; a bad setting gets the same
+line from the CLI as from a spec cell; plus the focused checks of locking, stale temporary
+files, --force replacement, resuming and diverging training."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from hypcli.classifiers.config import resolve_config
 from hypcli.classifiers.train import load_training_data, train_classifiers
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig
+from hypcli.options.train import TrainOptionsConfig, run_train_options
 sys.path.insert(0, str(Path(__file__).parent))
 from cli_in_process import hyp  # noqa: E402
 
@@ -39,6 +41,33 @@ def tiny_agent(out: Path, steps: int = 120) -> Path:
     return run_agent(AgentConfig(method="perfect", out=out, steps=steps, timeout=10,
                                  max_episode_steps=40, dqn=DQNConfig(replay_start_size=50)),
                      show_progress=False)
+
+
+TINY_AGENT = ["--timeout", "10", "--max-episode-steps", "40", "--replay-start-size", "50"]
+"""The settings of `tiny_agent` that differ from the defaults, as run-agent options."""
+
+
+def copy_dataset(source: Path, dest: Path, change) -> Path:
+    """A copy of an HDF5 dataset with `change(h5py.File)` applied."""
+    import h5py
+
+    shutil.copy(source, dest)
+    with h5py.File(dest, "a") as f:
+        change(f)
+    return dest
+
+
+def emptied(f) -> None:
+    """Every array cut to 0 rows; marked unlabeled."""
+    import h5py
+
+    arrays: list[str] = []
+    f.visititems(lambda name, obj: arrays.append(name) if isinstance(obj, h5py.Dataset) else None)
+    for name in arrays:
+        data = f[name][:0]
+        del f[name]
+        f.create_dataset(name, data=data)
+    f.attrs["role"] = "unlabeled"
 
 
 @pytest.fixture(scope="module")
@@ -69,12 +98,30 @@ def probe(minigrid_labeled: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     with h5py.File(paths["groupobs"], "a") as f:
         del f["observations"]
         f.create_group("observations")
+    for name, change in (("noseeds", lambda f: f.attrs.__delitem__("seeds")),
+                         ("noid", lambda f: f.attrs.__delitem__("dataset_id")),
+                         ("floatseed", lambda f: f.attrs.__setitem__("seeds", [1.5])),
+                         ("empty", emptied)):
+        paths[name] = copy_dataset(minigrid_labeled, root / f"{name}.h5", change)
+    paths["badk"] = Path(shutil.copytree(paths["run"], root / "badk"))
+    record = json.loads((paths["badk"] / "run.json").read_text())
+    (paths["badk"] / "run.json").write_text(json.dumps({**record, "k": "three"}))
+    nanplot = root / "nanplot" / "perfect"
+    shutil.copytree(agent, nanplot)
+    records = json.loads((nanplot / "records.json").read_text())
+    records["episodes"][0][1] = float("nan")
+    (nanplot / "records.json").write_text(json.dumps(records))
+    paths["nanplot"] = nanplot.parent
+    paths["options50"] = run_train_options(TrainOptionsConfig(
+        out=root / "options50", steps=40, timeout=50, eval_episodes=1,
+        dqn=DQNConfig(replay_start_size=50)), show_progress=False)
     return paths
 
 
 CLASSIFY = ["train-classifiers", "--labeled", "{labeled}", "--method", "cnn", "--subgoal",
             "GoToGoal", "--arch", "small", "--epochs", "1", "--quiet"]
 AGENT = ["run-agent", "--method", "perfect", "--steps", "100000", "--quiet"]
+RESUME = [*AGENT, *TINY_AGENT, "--resume", "--out", "{agents}/perfect"]
 CASES = [
     # corrupt model files, through the one guarded loader
     (["eval-classifiers", "{badmodel}", "--data", "{labeled}"], 2, "model.pt: damaged or not"),
@@ -84,7 +131,8 @@ CASES = [
      "model.pt: damaged or not"),
     (["train-classifiers", "--resume", "--out", "{badckpt}", "--epochs", "2", "--quiet"], 2,
      "last.pt: damaged or not"),
-    ([*AGENT, "--resume", "--out", "{badsnapshot}"], 2, "damaged or not a `hyp run-agent` checkpoint"),
+    ([*AGENT, *TINY_AGENT, "--resume", "--out", "{badsnapshot}"], 2,
+     "damaged or not a `hyp run-agent` checkpoint"),
     # unusable output paths, refused before any work
     (["collect", "minigrid", "--out", "{file}/x.h5", "--quiet"], 2, "is a file, not a folder"),
     (["collect", "montezuma", "--out", "{file}/x.h5", "--quiet"], 2, "is a file, not a folder"),
@@ -102,19 +150,20 @@ CASES = [
      "cannot create files in /proc"),
     ([*AGENT, "--out", "/proc/hyp-probe/a"], 2, "cannot create files in /proc"),
     # numbers: non-finite floats, seeds out of range
-    ([*CLASSIFY, "--out", "{tmp}/r", "--lr", "nan"], 2, "nan is not a finite number"),
-    ([*CLASSIFY, "--out", "{tmp}/r", "--lr", "inf"], 2, "inf is not a finite number"),
-    ([*CLASSIFY, "--out", "{tmp}/r", "--diversity-weight", "nan"], 2, "not a finite number"),
-    ([*CLASSIFY, "--out", "{tmp}/r", "--l2", "inf"], 2, "not a finite number"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--lr", "nan"], 2, "lr must be a finite number > 0, not nan"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--lr", "inf"], 2, "lr must be a finite number > 0, not inf"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--diversity-weight", "nan"], 2, "must be a finite number"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--l2", "inf"], 2, "l2 must be a finite number >= 0"),
     (["eval-classifiers", "{run}", "--data", "{labeled}", "--threshold", "nan"], 2,
-     "not a finite number"),
+     "threshold must be a finite number in (0, 1), not nan"),
     (["saliency", "{run}", "--data", "{labeled}", "--smooth", "inf"], 2, "not a finite number"),
-    (["train-options", "--out", "{tmp}/o", "--chain-starts", "nan"], 2, "not a finite number"),
+    (["train-options", "--out", "{tmp}/o", "--chain-starts", "nan"], 2, "must be a finite number"),
     (["collect", "minigrid", "--seeds", "99999999999", "--out", "{tmp}/x.h5"], 2, "too large"),
-    ([*AGENT, "--out", "{tmp}/a", "--seed", "99999999999"], 2, "less than or equal to 2147483647"),
-    ([*AGENT, "--out", "{tmp}/a", "--task-seed", "99999999999"], 2, "less than or equal"),
+    ([*AGENT, "--out", "{tmp}/a", "--seed", "99999999999"], 2,
+     "seed must be an integer in [0, 2147483647], not 99999999999"),
+    ([*AGENT, "--out", "{tmp}/a", "--task-seed", "99999999999"], 2, "task_seed must be an integer"),
     (["collect", "minigrid", "--rng-seed", "-3", "--out", "{tmp}/x.h5"], 2,
-     "greater than or equal to 0"),
+     "rng_seed must be an integer in [0, 2147483647], not -3"),
     # seed lists
     (["collect", "minigrid", "--seeds", "0,0", "--out", "{tmp}/x.h5"], 2, "0 is given more than once"),
     (["collect", "minigrid", "--seeds", "1-3,2", "--out", "{tmp}/x.h5"], 2, "2 is given more than once"),
@@ -125,8 +174,7 @@ CASES = [
     ([*AGENT, "--resume", "--out", "{norun}"], 2, "run.json: no such file"),
     (["plot", "{badplot}", "--out", "{tmp}/f"], 2, "records.json: damaged or not"),
     # resume that would do nothing
-    (["run-agent", "--method", "perfect", "--steps", "100", "--resume", "--out", "{agents}/perfect"],
-     2, "has taken 120 steps already"),
+    ([*RESUME, "--steps", "100"], 2, "has taken 120 steps already"),
     # datasets
     (["inspect", "{groupobs}"], 2, "'observations' is not an array"),
     (["inspect", "{dir}"], 2, "is a directory, not a dataset file"),
@@ -134,6 +182,39 @@ CASES = [
     # figure names
     (["plot", "{agents}", "--out", "{tmp}/f", "--subgoal", "Fly"], 2, "unknown subgoal 'Fly'"),
     (["plot", "{agents}", "--out", "{tmp}/f", "--method", "foo"], 2, "unknown method 'foo'"),
+    # issue 28: datasets without their attributes, empty ones
+    (["inspect", "{noseeds}"], 2, "attribute 'seeds' is missing"),
+    (["inspect", "{noid}"], 2, "attribute 'dataset_id' is missing"),
+    (["inspect", "{floatseed}"], 2, "attribute 'seeds' must hold integers"),
+    ([*CLASSIFY, "--method", "divdis", "--unlabeled", "{empty}", "--out", "{tmp}/r"], 2,
+     "empty.h5: holds no states"),
+    (["eval-classifiers", "{run}", "--data", "{empty}"], 2, "empty.h5: holds no states"),
+    # ensembles that cannot fit, damaged records
+    ([*CLASSIFY, "--method", "standard", "--members", "1000000", "--out", "{tmp}/r"], 2,
+     "1,000,000 members (1,000,000 x 1 subgoals) of the small network need at least"),
+    (["eval-classifiers", "{badk}", "--data", "{labeled}"], 2,
+     "run.json says k 'three' but config.yaml says 1"),
+    (["plot", "{nanplot}", "--out", "{tmp}/f"], 2, "the records hold a non-finite reward"),
+    # outputs of report and sweep
+    (["report", "{agents}", "--out", "/proc/hyp-probe/r"], 2, "cannot create files in /proc"),
+    (["report", "{agents}", "--out", "{file}"], 2, "is a file; name a folder"),
+    (["sweep", "doormultikey-demo", "--runs", "{file}", "--dry-run"], 2, "is a file; name a folder"),
+    (["sweep", "doormultikey-demo", "--runs", "{file}"], 2, "is a file; name a folder"),
+    # resume with other settings, options trained at another timeout
+    ([*RESUME, "--seed", "1"], 2, "was started with seed 0, not 1"),
+    ([*RESUME, "--timeout", "20"], 2, "was started with timeout 10, not 20"),
+    ([*RESUME, "--exploration", "uniform"], 2,
+     "was started with dqn.exploration 'frontier', not 'uniform'"),
+    ([*RESUME, "--no-mask"], 2, "was started with mask True, not False"),
+    ([*AGENT, "--options", "{options50}", "--out", "{tmp}/a"], 2,
+     "were trained with timeout 50, not 10; pass --timeout 50"),
+    # settings that were ignored
+    ([*CLASSIFY, "--subgoal", "", "--out", "{tmp}/r"], 2, "no subgoal given"),
+    (["train-options", "--subgoals", "", "--out", "{tmp}/o"], 2, "unknown subgoal ''"),
+    ([*AGENT, "--classifiers", "{run}", "--out", "{tmp}/a"], 2,
+     "perfect uses the ground-truth subgoals: drop --classifiers"),
+    (["run-agent", "--method", "flat-dqn", "--classifiers", "{run}", "--out", "{tmp}/a"], 2,
+     "flat-dqn uses primitive actions: drop --classifiers"),
 ]
 
 
@@ -261,3 +342,105 @@ def test_model_with_non_finite_weights_is_refused(probe: dict[str, Path], tmp_pa
     torch.save(obj, run / "model.pt")
     with pytest.raises(HypError, match="non-finite weights"):
         load_classifier_run(run)
+
+
+BAD_SETTINGS = [
+    # (CLI arguments, or None where no option stands for the setting; a spec stage, or None
+    # where no stage type runs the command; the line)
+    (["eval-classifiers", "{run}", "--data", "{labeled}", "--threshold", "7"],
+     {"type": "eval-classifiers", "params": {"run": "{run}", "data": ["{labeled}"], "threshold": 7}},
+     "threshold must be a finite number in (0, 1), not 7.0"),
+    ([*AGENT, "--out", "{tmp}/a", "--count-bonus", "nan"],
+     {"type": "run-agent", "params": {"method": "perfect", "dqn": {"count_bonus": float("nan")}}},
+     "count_bonus must be a finite number >= 0, not nan"),
+    (None, {"type": "run-agent", "params": {"method": "perfect", "dqn": {"gamma": 5}}},
+     "gamma must be a finite number in [0, 1], not 5.0"),
+    (None, {"type": "run-agent", "params": {"method": "perfect", "ppo": {"gamma": 5}}},
+     "gamma must be a finite number in [0, 1], not 5.0"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--lr", "inf"],
+     {"type": "train-classifiers", "params": {"labeled": "{labeled}", "domain": "minigrid",
+                                              "method": "cnn", "lr": float("inf")}},
+     "lr must be a finite number > 0, not inf"),
+    (None, {"type": "run-agent", "params": {"method": "perfect", "dqn": {"epsilon_end": 7}}},
+     "epsilon_end must be a finite number in [0, 1], not 7.0"),
+    ([*AGENT, "--out", "{tmp}/a", "--steps", "0"],
+     {"type": "run-agent", "params": {"method": "perfect", "steps": 0}},
+     "steps must be an integer >= 1, not 0"),
+    ([*AGENT, "--out", "{tmp}/a", "--epsilon-decay-steps", "0"],
+     {"type": "run-agent", "params": {"method": "perfect", "dqn": {"epsilon_decay_steps": 0}}},
+     "epsilon_decay_steps must be an integer >= 1, not 0"),
+    ([*AGENT, "--out", "{tmp}/a", "--task-seed", "-1"],
+     {"type": "run-agent", "params": {"method": "perfect", "task_seed": -1}},
+     "task_seed must be an integer in [0, 2147483647], not -1"),
+    ([*AGENT, "--out", "{tmp}/a", "--method", "cnn"],
+     {"type": "run-agent", "params": {"method": "cnn"}},
+     "method cnn needs --classifiers (a classifier run)"),
+    ([*AGENT, "--out", "{tmp}/a", "--target-update-interval", "10"],
+     {"type": "run-agent", "params": {"method": "perfect", "dqn": {"target_update_interval": 10}}},
+     "target update interval 10 must be a multiple of the update interval 4 (pfrl requires it)"),
+    (["train-options", "--out", "{tmp}/o", "--chain-starts", "2"],
+     {"type": "train-options", "params": {"chain_starts": 2}},
+     "chain_starts must be a finite number in [0, 1], not 2.0"),
+    (["train-options", "--out", "{tmp}/o", "--timeout", "0"],
+     {"type": "train-options", "params": {"timeout": 0}}, "timeout must be an integer >= 1, not 0"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--members", "0"],
+     {"type": "train-classifiers", "params": {"labeled": "{labeled}", "domain": "minigrid",
+                                              "method": "cnn", "members": 0}},
+     "members must be an integer >= 1, not 0"),
+    ([*CLASSIFY, "--out", "{tmp}/r", "--method", "standard", "--members", "1"],
+     {"type": "train-classifiers", "params": {"labeled": "{labeled}", "domain": "minigrid",
+                                              "method": "standard", "members": 1}},
+     "method standard needs at least 2 members (use cnn for one)"),
+    (["collect", "minigrid", "--out", "{tmp}/x.h5", "--random-placements", "-1"],
+     {"type": "collect-minigrid", "params": {"random_placements": -1}},
+     "random_placements must be an integer >= 0, not -1"),
+    (["collect", "montezuma", "--out", "{tmp}/x.h5", "--offset", "-2"],
+     None, "offset must be an integer >= 0, not -2"),
+]
+
+
+@pytest.mark.parametrize("argv, stage, line", BAD_SETTINGS, ids=[b[2] for b in BAD_SETTINGS])
+def test_a_bad_setting_gets_one_line_from_the_cli_and_from_a_spec(
+        argv: list[str] | None, stage: dict | None, line: str, probe: dict[str, Path], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """The CLI and a sweep cell (its config made from YAML) refuse the same value with the
+    same line, before anything is written."""
+    import yaml
+
+    monkeypatch.chdir(tmp_path)
+    fill = (lambda v: v.format(tmp=tmp_path, **probe) if isinstance(v, str) else
+            [fill(x) for x in v] if isinstance(v, list) else
+            {k: fill(x) for k, x in v.items()} if isinstance(v, dict) else v)
+    spec = tmp_path.parent / f"{tmp_path.name}-spec.yaml"
+    if stage is not None:
+        spec.write_text(yaml.safe_dump({"name": "bad", "runs": str(tmp_path / "runs"),
+                                        "stages": [{"name": "cell", **fill(stage)}]}))
+    lines = []
+    for args in ([fill(argv)] if argv else []) + \
+            ([["sweep", str(spec), "--dry-run"]] if stage else []):
+        code, _, stderr = hyp(monkeypatch, capsys, *args)
+        assert code == 2 and "Traceback" not in stderr, stderr
+        lines.append(stderr.strip())
+    assert all(got == f"error: {line}" for got in lines), lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == [], "refused before writing anything"
+
+
+def test_resume_of_a_run_killed_before_its_first_checkpoint_starts_it_over(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """A run-agent killed before it saved a checkpoint has a run.json that says "training" and
+    nothing to continue from: --resume trains it from the start, to an uninterrupted run's
+    records."""
+    whole = tiny_agent(tmp_path / "whole")
+    killed = tiny_agent(tmp_path / "killed")
+    shutil.rmtree(killed / "checkpoint")
+    (killed / "records.json").unlink()
+    record = json.loads((killed / "run.json").read_text())
+    (killed / "run.json").write_text(json.dumps({**record, "status": "training"}))
+    args = ["run-agent", "--method", "perfect", "--steps", "120", *TINY_AGENT, "--quiet"]
+    code, _, stderr = hyp(monkeypatch, capsys, *args, "--out", killed)
+    assert code == 2 and "pass --force to replace it or --resume to continue it" in stderr
+    code, _, stderr = hyp(monkeypatch, capsys, *args, "--out", killed, "--resume")
+    assert code == 0, stderr
+    assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
+    assert json.loads((killed / "run.json").read_text())["status"] == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["killed", "whole"]
