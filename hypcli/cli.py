@@ -6,17 +6,19 @@ import contextlib
 import functools
 import inspect
 import sys
+import typing
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
+import typer.core
 from rich.console import Console
 
 from hypcli import __version__
 from hypcli.agent.hierarchical import AgentConfig
-from hypcli.classifiers.config import ClassifierConfig
+from hypcli.classifiers.config import PRESET_KEYS, ClassifierConfig
 from hypcli.classifiers.evaluate import EvalConfig
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
@@ -24,16 +26,42 @@ from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
 from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
 from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
-from hypcli.options import DQNConfig
 from hypcli.options.train import TrainOptionsConfig
 from hypcli.runfolder import claim_output
-from hypcli.settings import FiniteFloat, field_type, given, option
+from hypcli.settings import FiniteFloat, default, field_type, given, option
 from hypcli.validation import MAX_SEED
 
-app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False,
-                  pretty_exceptions_enable=False,
+NO_BREAK_HYPHEN = "\u2011"
+
+
+class HelpFormatter(typer.Context.formatter_class):  # type: ignore[misc,name-defined]
+    """click's plain help layout (rich's tables cut option names at 80 columns), never breaking
+    a line at a hyphen, so that a default such as no-random-start or a path stays whole."""
+
+    def write_dl(self, rows: Any, *args: Any, **kwargs: Any) -> None:
+        super().write_dl([(a, b.replace("-", NO_BREAK_HYPHEN)) for a, b in rows], *args, **kwargs)
+
+    def getvalue(self) -> str:
+        return super().getvalue().replace(NO_BREAK_HYPHEN, "-")
+
+
+class HelpContext(typer.Context):
+    formatter_class = HelpFormatter
+
+
+class Command(typer.core.TyperCommand):
+    context_class = HelpContext
+
+
+class Group(typer.core.TyperGroup):
+    context_class = HelpContext
+
+
+app = typer.Typer(name="hyp", no_args_is_help=True, add_completion=False, cls=Group,
+                  pretty_exceptions_enable=False, rich_markup_mode=None,  # see HelpFormatter
                   help="Learn subgoal hypotheses, turn them into options, and let an agent choose.")
-collect_app = typer.Typer(no_args_is_help=True, help="Collect subgoal datasets (HDF5).")
+collect_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, cls=Group,
+                          help="Collect subgoal datasets (HDF5).")
 app.add_typer(collect_app, name="collect")
 
 out = Console()
@@ -73,6 +101,75 @@ def float_option(help: str) -> Any:
     return typer.Option(parser=FiniteFloat(), help=help)
 
 
+DQN_SETTINGS = ("count_bonus", "exploration", "count_over", "epsilon_decay_steps",
+                "replay_start_size", "target_update_interval", "epsilon_from_reward",
+                "epsilon_rewards")
+"""The options' DQN settings that train-options and run-agent take."""
+
+
+def _comma_list(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(","))
+
+
+def with_settings(config: type, *names: str, nested: dict[str, tuple[str, ...]] | None = None,
+                  flags: dict[str, str] | None = None, omitted: dict[str, str] | None = None,
+                  parse: dict[str, Callable[[Any], Any]] | None = None,
+                  make: bool = True) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """A command with one option per field `names` of `config`, written once: the field's name
+    (--field-name), type, default and docstring (`option`), before the command's own options.
+
+    The command is handed `config(**values)` as keyword `config`, or with `make=False` the
+    dict of values as keyword `settings` (None for a field left out). `nested` maps a field
+    holding a config (dqn) to those of its fields that get options too; `flags` replaces a
+    field's option declarations; `omitted` says what leaving a field out means where that is
+    not its default (`option`); `parse` turns a field's text into its value (a list field is
+    read as comma-separated text).
+    """
+    flags, omitted, parse = flags or {}, omitted or {}, parse or {}
+    groups = [(config, names, None), *((field_type(config, f), fs, f) for f, fs in (nested or {}).items())]
+
+    def parameter(cls: type, name: str) -> inspect.Parameter:
+        kind = field_type(cls, name)
+        sequence = typing.get_origin(kind) in (list, tuple)
+        value = default(cls, name)
+        if kind is bool and name not in flags:
+            decls = (f"--{name.replace('_', '-')}" + (f"/--no-{name.replace('_', '-')}" if value else ""),)
+        else:
+            decls = (flags[name],) if name in flags else ()
+        if sequence and name not in parse:
+            parse[name] = _comma_list
+        kind = str if sequence else kind
+        if name in omitted or value is None:
+            kind = Optional[kind]
+        return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=kind,
+                                 default=option(cls, name, *decls, omitted=omitted.get(name)))
+
+    def wrap(command: Callable[..., None]) -> Callable[..., None]:
+        signature = inspect.signature(command, eval_str=True)
+        own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in signature.parameters.values()
+               if p.name not in ("config", "settings")]
+        added = [parameter(cls, name) for cls, fs, _ in groups for name in fs]
+
+        @functools.wraps(command)
+        def run(**given: Any) -> None:
+            def value(name: str) -> Any:
+                text = given.pop(name)
+                return parse[name](text) if name in parse and text is not None else text
+
+            values = {name: value(name) for name in names}
+            for cls, fs, holder in groups[1:]:
+                values[holder] = cls(**{name: value(name) for name in fs})
+            if make:
+                command(config=config(**values), **given)
+            else:
+                command(settings=values, **given)
+
+        run.__signature__ = signature.replace(parameters=added + own)
+        run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameters.values()}
+        return run
+    return wrap
+
+
 def _version(value: bool) -> None:
     if value:
         out.print(f"hyp {__version__}")
@@ -86,25 +183,20 @@ def root(version: Annotated[Optional[bool], typer.Option(
 
 
 @collect_app.command("minigrid")
+@with_settings(MiniGridCollectConfig, "seeds", "out", "unlabeled", "random_placements", "rng_seed",
+               "force", parse={"seeds": parse_seeds})
 def collect_minigrid_cmd(
-    seeds: str = option(MiniGridCollectConfig, "seeds"),
-    out_path: Path = option(MiniGridCollectConfig, "out", "--out"),
-    unlabeled: bool = option(MiniGridCollectConfig, "unlabeled", "--unlabeled"),
-    random_placements: int = option(MiniGridCollectConfig, "random_placements"),
-    rng_seed: int = option(MiniGridCollectConfig, "rng_seed"),
-    force: bool = option(MiniGridCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    *, config: MiniGridCollectConfig,
 ) -> None:
     """Collect DoorMultiKey states with all five subgoal labels."""
     from hypcli.data.collect_minigrid import collect_minigrid
     from hypcli.data.inspect import describe
     from hypcli.data.schema import open_dataset
 
-    config = MiniGridCollectConfig(seeds=parse_seeds(seeds), out=out_path, unlabeled=unlabeled,
-                                   random_placements=random_placements, rng_seed=rng_seed, force=force)
-    with claim_output(out_path, folder=False):
-        if out_path.exists() and not force:
-            raise HypError(f"{out_path} exists; pass --force to overwrite it")
+    with claim_output(config.out, folder=False):
+        if config.out.exists() and not config.force:
+            raise HypError(f"{config.out} exists; pass --force to overwrite it")
         path = collect_minigrid(config, show_progress=not quiet)
     ds = open_dataset(path, load_observations=False)
     out.print(describe(ds)[1])
@@ -129,19 +221,19 @@ def inspect_cmd(
             out.print(f"montage: {save_montage(ds, montage, per_class=per_class)}")
 
 
+def parse_rooms(text: str) -> list[int] | None:
+    """'all' (None: the command's default rooms) or rooms as seeds are written: 1,0,4 or 3-9."""
+    return None if text.strip().lower() == "all" else parse_seeds(text, "rooms")
+
+
 @collect_app.command("montezuma")
+@with_settings(MontezumaCollectConfig, "rooms", "out", "unlabeled", "seed", "offset",
+               "placement_steps", "explore_episodes", "explore_steps", "force",
+               omitted={"rooms": "every ladder room (labeled), every room 0-23 (--unlabeled)"},
+               parse={"rooms": parse_rooms})
 def collect_montezuma_cmd(
-    rooms: Optional[str] = option(MontezumaCollectConfig, "rooms", omitted=(
-        "every ladder room (labeled), every room 0-23 (--unlabeled)")),
-    out_path: Path = option(MontezumaCollectConfig, "out", "--out"),
-    unlabeled: bool = option(MontezumaCollectConfig, "unlabeled", "--unlabeled"),
-    seed: int = option(MontezumaCollectConfig, "seed"),
-    offset: int = option(MontezumaCollectConfig, "offset"),
-    placement_steps: int = option(MontezumaCollectConfig, "placement_steps"),
-    explore_episodes: int = option(MontezumaCollectConfig, "explore_episodes"),
-    explore_steps: int = option(MontezumaCollectConfig, "explore_steps"),
-    force: bool = option(MontezumaCollectConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    *, config: MontezumaCollectConfig,
 ) -> None:
     """Collect Montezuma's Revenge states labeled for ClimbDownLadder (from the game's RAM)."""
     from rich.table import Table
@@ -150,14 +242,7 @@ def collect_montezuma_cmd(
     from hypcli.data.inspect import describe
     from hypcli.data.schema import open_dataset
 
-    room_list: Optional[list[int]] = None
-    if rooms is not None and rooms.strip().lower() != "all":
-        room_list = parse_seeds(rooms, "rooms")
-    config = MontezumaCollectConfig(rooms=room_list, out=out_path, unlabeled=unlabeled, seed=seed,
-                                    offset=offset, placement_steps=placement_steps,
-                                    explore_episodes=explore_episodes, explore_steps=explore_steps,
-                                    force=force)
-    with claim_output(out_path, folder=False):
+    with claim_output(config.out, folder=False):
         result = collect_montezuma(config, show_progress=not quiet)
     table = Table(title="rooms")
     for col in ("room", "states", "positive", "descents settled"):
@@ -176,46 +261,35 @@ PRESET = "the preset's"
 
 
 @app.command("train-classifiers")
+@with_settings(ClassifierConfig, "subgoals", "method", "seed", "preset", "arch", "members", "lr",
+               "diversity_weight", "marginal_weight", "l2", "batch_size", "unlabeled_batch_size",
+               "epochs", "class_weights", "threads", flags={"subgoals": "--subgoal"},
+               omitted={"subgoals": "all", "method": "divdis", "seed": "0",
+                        "preset": "the data's domain", "threads": "torch's",
+                        **{name: PRESET for name in PRESET_KEYS}},
+               parse={"subgoals": str}, make=False)
 def train_classifiers_cmd(
     labeled: Annotated[Optional[list[Path]], typer.Option(
         help="Labeled dataset(s) from `hyp collect` (repeat the option for several).")] = None,
     unlabeled: Annotated[Optional[list[Path]], typer.Option(
         help="Unlabeled dataset(s) for divdis and dbat; their labels are never read.")] = None,
-    subgoal: Optional[str] = option(ClassifierConfig, "subgoals", "--subgoal", omitted="all"),
-    method: Optional[str] = option(ClassifierConfig, "method", omitted="divdis"),
-    seed: Optional[int] = option(ClassifierConfig, "seed", omitted="0"),
     out_path: Annotated[Optional[Path], typer.Option(
         "--out", help="Run folder. (default: runs/classifiers/METHOD-sSEED)")] = None,
-    preset: Optional[str] = option(ClassifierConfig, "preset", omitted="the data's domain"),
-    arch: Optional[str] = option(ClassifierConfig, "arch", omitted=PRESET),
-    members: Optional[int] = option(ClassifierConfig, "members", omitted=PRESET),
-    lr: Optional[float] = option(ClassifierConfig, "lr", omitted=PRESET),
-    diversity_weight: Optional[float] = option(ClassifierConfig, "diversity_weight", omitted=PRESET),
-    marginal_weight: Optional[float] = option(ClassifierConfig, "marginal_weight", omitted=PRESET),
-    l2: Optional[float] = option(ClassifierConfig, "l2", omitted=PRESET),
-    batch_size: Optional[int] = option(ClassifierConfig, "batch_size", omitted=PRESET),
-    unlabeled_batch_size: Optional[int] = option(ClassifierConfig, "unlabeled_batch_size", omitted=PRESET),
-    epochs: Optional[int] = option(ClassifierConfig, "epochs", omitted=PRESET),
-    class_weights: Optional[str] = option(ClassifierConfig, "class_weights", omitted=PRESET),
-    threads: Optional[int] = option(ClassifierConfig, "threads", omitted="torch's"),
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue the run in --out from its last epoch checkpoint.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing run in --out.")] = False,
     print_config: Annotated[bool, typer.Option(
         "--print-config", help="Print the resolved config as YAML (a preset to copy) and exit.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    *, settings: dict[str, Any],
 ) -> None:
     """Train subgoal classifiers: one CNN, a standard ensemble, or a DivDis / D-BAT ensemble."""
     from hypcli.classifiers.commands import train_command
 
-    settings = given(ClassifierConfig, method=method, seed=seed, preset=preset, arch=arch,
-                     members=members, lr=lr, diversity_weight=diversity_weight,
-                     marginal_weight=marginal_weight, l2=l2, batch_size=batch_size,
-                     unlabeled_batch_size=unlabeled_batch_size, epochs=epochs,
-                     class_weights=class_weights, threads=threads)
+    subgoal = settings.pop("subgoals")
     train_command(labeled=list(labeled or []), unlabeled=list(unlabeled or []), subgoal=subgoal,
-                  out=out_path, settings=settings, resume=resume, force=force, quiet=quiet,
-                  print_config=print_config, console=out)
+                  out=out_path, settings=given(ClassifierConfig, **settings), resume=resume,
+                  force=force, quiet=quiet, print_config=print_config, console=out)
 
 
 @app.command("eval-classifiers")
@@ -253,50 +327,14 @@ def saliency_cmd(
         run_saliency(run, data, out_dir, subgoal, num, indices, seed, smooth, out)
 
 
-DQN_SETTINGS: dict[str, dict[str, Any]] = {
-    "count_bonus": {}, "exploration": {}, "count_over": {}, "epsilon_decay_steps": {},
-    "replay_start_size": {}, "target_update_interval": {}, "epsilon_from_reward": {},
-    "epsilon_rewards": {}}
-"""The options' DQN settings that train-options and run-agent take."""
-
-
-def with_dqn_settings(command: Callable[..., None]) -> Callable[..., None]:
-    """`command` with an option per DQN_SETTINGS (listed before its --threads), which it is
-    handed as one DQNConfig, its keyword `dqn`."""
-    signature = inspect.signature(command, eval_str=True)
-    own = [p for p in signature.parameters.values() if p.name != "dqn"]
-    at = [p.name for p in own].index("threads")
-    added = [inspect.Parameter(name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
-                               default=option(DQNConfig, name, **bounds),
-                               annotation=field_type(DQNConfig, name))
-             for name, bounds in DQN_SETTINGS.items()]
-
-    @functools.wraps(command)
-    def run(**values: Any) -> None:
-        command(dqn=DQNConfig(**{name: values.pop(name) for name in DQN_SETTINGS}), **values)
-
-    run.__signature__ = signature.replace(parameters=own[:at] + added + own[at:])
-    run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameters.values()}
-    return run
-
-
 @app.command("train-options")
-@with_dqn_settings
+@with_settings(TrainOptionsConfig, "out", "classifiers", "task_seed", "steps", "seed", "timeout",
+               "eval_episodes", "chain_starts", "subgoals", "learning", "force",
+               nested={"dqn": DQN_SETTINGS})
 def train_options_cmd(
-    out_path: Path = option(TrainOptionsConfig, "out", "--out"),
-    classifiers: Optional[Path] = option(TrainOptionsConfig, "classifiers"),
-    task_seed: int = option(TrainOptionsConfig, "task_seed"),
-    steps: int = option(TrainOptionsConfig, "steps"),
-    seed: int = option(TrainOptionsConfig, "seed"),
-    timeout: int = option(TrainOptionsConfig, "timeout"),
-    eval_episodes: int = option(TrainOptionsConfig, "eval_episodes"),
-    chain_starts: float = option(TrainOptionsConfig, "chain_starts"),
-    subgoals: Optional[str] = option(TrainOptionsConfig, "subgoals"),
-    learning: str = option(TrainOptionsConfig, "learning"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    force: bool = option(TrainOptionsConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    *, dqn: DQNConfig,
+    *, config: TrainOptionsConfig,
 ) -> None:
     """Train one DQN option per hypothesis of a classifier run in one task, and evaluate them."""
     import torch
@@ -305,16 +343,11 @@ def train_options_cmd(
     from hypcli.options.train import run_train_options
 
     torch.set_num_threads(threads)
-    names = tuple(s.strip() for s in subgoals.split(",")) if subgoals is not None else None
-    config = TrainOptionsConfig(out=out_path, classifiers=classifiers, task_seed=task_seed, steps=steps,
-                                seed=seed, timeout=timeout, eval_episodes=eval_episodes,
-                                chain_starts=chain_starts, subgoals=names, learning=learning,
-                                dqn=dqn, force=force)
-    with claim_output(out_path, folder=True):
+    with claim_output(config.out, folder=True):
         path = run_train_options(config, show_progress=not quiet)
     import json as _json
 
-    table = Table(title=f"options in task {task_seed} ({eval_episodes} executions each)")
+    table = Table(title=f"options in task {config.task_seed} ({config.eval_episodes} executions each)")
     for col in ("option", "fired", "truth", "truth when fired", "mean steps"):
         table.add_column(col, justify="right")
     for row in _json.loads((path / "run.json").read_text())["summary"]:
@@ -324,27 +357,22 @@ def train_options_cmd(
     out.print(f"wrote {path}")
 
 
+def options_folder(path: Path) -> Path:
+    """A train-options run or its options/ folder -> the folder holding options.json."""
+    return path / "options" if (path / "options" / "options.json").is_file() else path
+
+
 @app.command("run-agent")
-@with_dqn_settings
+@with_settings(AgentConfig, "method", "out", "classifiers", "task_seed", "steps", "seed", "timeout",
+               "learning", "mask", "random_start", "options_dir", "max_episode_steps",
+               "checkpoint_every", "resume", "force", nested={"dqn": DQN_SETTINGS},
+               flags={"options_dir": "--options",
+                      "random_start": "--random-start/--no-random-start"},
+               parse={"options_dir": options_folder})
 def run_agent_cmd(
-    method: str = option(AgentConfig, "method"),
-    out_path: Path = option(AgentConfig, "out", "--out"),
-    classifiers: Optional[Path] = option(AgentConfig, "classifiers"),
-    task_seed: int = option(AgentConfig, "task_seed"),
-    steps: int = option(AgentConfig, "steps"),
-    seed: int = option(AgentConfig, "seed"),
-    timeout: int = option(AgentConfig, "timeout"),
-    learning: str = option(AgentConfig, "learning"),
-    mask: bool = option(AgentConfig, "mask", "--mask/--no-mask"),
-    random_start: bool = option(AgentConfig, "random_start", "--random-start/--no-random-start"),
-    options: Optional[Path] = option(AgentConfig, "options_dir", "--options"),
-    max_episode_steps: Optional[int] = option(AgentConfig, "max_episode_steps"),
     threads: Annotated[int, typer.Option(min=1, help="torch threads.")] = 1,
-    checkpoint_every: int = option(AgentConfig, "checkpoint_every"),
-    resume: bool = option(AgentConfig, "resume", "--resume"),
-    force: bool = option(AgentConfig, "force", "--force"),
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    *, dqn: DQNConfig,
+    *, config: AgentConfig,
 ) -> None:
     """Train the hierarchical agent (PPO over options) or a flat baseline on one task."""
     import json as _json
@@ -354,17 +382,10 @@ def run_agent_cmd(
     from hypcli.agent import run_agent
 
     torch.set_num_threads(threads)
-    if options is not None and (options / "options" / "options.json").is_file():
-        options = options / "options"
-    config = AgentConfig(method=method, out=out_path, classifiers=classifiers, task_seed=task_seed,
-                         steps=steps, seed=seed, timeout=timeout, learning=learning, mask=mask,
-                         random_start=random_start, options_dir=options, checkpoint_every=checkpoint_every,
-                         max_episode_steps=max_episode_steps, resume=resume, force=force,
-                         dqn=dqn)
-    with claim_output(out_path, folder=True):
+    with claim_output(config.out, folder=True):
         path = run_agent(config, show_progress=not quiet)
     summary = _json.loads((path / "run.json").read_text())["summary"]
-    out.print(f"{method} on task {task_seed}: {summary['episodes']} episodes, final mean reward "
+    out.print(f"{config.method} on task {config.task_seed}: {summary['episodes']} episodes, final mean reward "
               f"{summary['final_mean_reward']:.3f}, most chosen {summary['most_chosen']}")
     out.print(f"wrote {path}")
 
@@ -574,6 +595,11 @@ def report_cmd(
     with claim_output(out_dir, folder=True):
         path = write_report(runs, out_dir)
     out.print(f"wrote {path}")
+
+
+for _info in [*app.registered_commands, *collect_app.registered_commands]:
+    if _info.cls in (None, typer.core.TyperCommand):
+        _info.cls = Command  # every command's help through HelpFormatter
 
 
 def main() -> None:

@@ -104,3 +104,40 @@ def test_interrupted_collection_leaves_no_file(tmp_path: Path, sig: signal.Signa
     if sig == signal.SIGINT:
         assert "Traceback" not in stderr
         assert list(tmp_path.iterdir()) == [], "a clean interrupt removes its temp file"
+
+
+def test_help_reads_at_80_columns() -> None:
+    """Every command's --help at 80 columns: no line longer, and every option's names and its
+    default, as click writes them, whole (a line break between words is not a cut)."""
+    import re
+
+    import typer.main
+    from typer.testing import CliRunner
+
+    from hypcli.cli import app
+
+    root = typer.main.get_command(app)
+    commands = [([name], cmd) for name, cmd in root.commands.items() if not hasattr(cmd, "commands")]
+    commands += [([group, name], cmd) for group, sub in root.commands.items()
+                 if hasattr(sub, "commands") for name, cmd in sub.commands.items()]
+    assert len(commands) >= 12
+    for words, command in commands:
+        result = CliRunner().invoke(app, [*words, "--help"], env={"COLUMNS": "80"})
+        assert result.exit_code == 0, (words, result.output)
+        text = result.output
+        assert max(map(len, text.splitlines())) <= 80, words
+        assert "…" not in text, words
+        flat = " ".join(text.split())
+        with command.context_class(command, info_name=words[-1]) as ctx:
+            for param in command.params:
+                record = param.get_help_record(ctx)
+                if record is None:
+                    continue
+                names, help_ = record
+                assert " ".join(names.split()) in flat, (words, names)
+                extra = re.search(r"\[[^\[\]]*\]$", help_.strip())
+                if extra:
+                    assert " ".join(extra.group(0).split()) in flat, (words, extra.group(0))
+                default = re.search(r"\(default: [^()]*\)", help_)
+                if default:
+                    assert " ".join(default.group(0).split()) in flat, (words, default.group(0))
