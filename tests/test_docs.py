@@ -189,8 +189,6 @@ def test_no_commit_hash_in_the_readme_or_docs() -> None:
     assert _hashes(files) == []
 
 
-@pytest.mark.xfail(strict=True, reason="RATES in hypcli/experiments/stages.py (line 29) cites a "
-                   "commit; drop this marker once its owner removes it")
 def test_no_commit_hash_in_the_package() -> None:
     files = sorted(p for ext in ("*.py", "*.yaml") for p in (REPO / "hypcli").rglob(ext))
     assert _hashes(files) == []

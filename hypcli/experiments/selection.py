@@ -41,7 +41,7 @@ TAIL = 0.1
 NEEDED = ("CollectRedKey", "OpenRedDoor", "GoToGoal")
 """The subgoals the task needs, in order."""
 LEVEL, LEVEL_EPISODES = 0.8, 20
-"""`steps_to`: the README's measure, the first env step at which LEVEL_EPISODES consecutive
+"""`steps_to`: the results pages' measure, the first env step at which LEVEL_EPISODES consecutive
 episodes averaged at least LEVEL."""
 
 

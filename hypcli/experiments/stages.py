@@ -27,17 +27,17 @@ RATES = {
     "classifier_member_samples_per_s_nature": 1_350,
     "classifier_member_samples_per_s_small": 3_300,
     "classifier_unlabeled_factor": 1.45,
-    "agent_env_steps_per_s": 200,  # the demo's 60k-step runs, two at a time on 2 cores, at 1090a4e (2026-12-16)
+    "agent_env_steps_per_s": 200,  # the demo's 60k-step runs, two at a time on 2 cores
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
 }
 """Measured rates behind the dry-run estimates, on a 2-core x86_64 machine at 1 torch thread.
 
-Collection: `hyp collect` end to end (README benchmarks). Classifiers: one epoch of all 5
+Collection: `hyp collect` end to end (docs/benchmarks.md). Classifiers: one epoch of all 5
 DoorMultiKey subgoals on the 964 states of task 0 (member-samples: samples x members x
 subgoals per second of the training loop); divdis and dbat take 1.45x as long for their
 unlabeled batches. Agent: whole `hyp run-agent` runs of `make demo`. Montezuma: collection and
-the option DQN on frame replay (README benchmarks)."""
+the option DQN on frame replay (docs/benchmarks.md)."""
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,8 @@
 # MiniGrid DoorMultiKey classifiers that transfer to new layouts (ours, not the paper's).
 # The network sees each 10 px grid cell on its own (the 2 px padding cropped, a 10x10 stride-10
 # convolution, a 1x1 convolution) and its head takes each feature's maximum over all cells, so
-# it cannot tie a subgoal to where seed 0's door or keys happen to be. On tasks 3-9 it scores
-# 1.000 per-task-best balanced accuracy on OpenRedDoor where every network with a flattening
-# head stays near 0.6 (README, "Hypotheses that transfer"). Trains all 5 subgoals in about a
-# minute on one core.
+# it cannot tie a subgoal to where seed 0's door or keys happen to be, where a flattening head
+# can (docs/decisions.md, "Classifiers").
 domain: minigrid
 arch: cells-max         # see hypcli/classifiers/model.py ARCHS
 members: 3

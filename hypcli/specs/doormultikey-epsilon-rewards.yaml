@@ -1,9 +1,9 @@
 # A measured lever that was not adopted: the options' epsilon decay started at their 10th reward
 # instead of their first (DQNConfig.epsilon_rewards), for the perfect-termination agent on the
 # paper's test tasks 3-9 (never the held-out seeds 100-199), 3 seeds, at Figure 5's budget. The
-# same cells at the default (epsilon_rewards 1) are `make figure5`'s perfect runs; README,
-# "Where the option agent stands", has both tables.
-# Run: hyp sweep doormultikey-epsilon-rewards   (about 3 CPU-hours: 1 h 29 min on 2 cores here)
+# same cells at the default (epsilon_rewards 1) are `make figure5`'s perfect runs
+# (docs/decisions.md).
+# Run: hyp sweep doormultikey-epsilon-rewards   (--dry-run gives its cost)
 name: doormultikey-epsilon-rewards
 runs: runs/epsilon-rewards
 vars:

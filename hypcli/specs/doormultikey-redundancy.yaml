@@ -1,7 +1,7 @@
 # The redundancy control (issue 24): perfect terminations with 3 independent options (policies)
 # per subgoal, against perfect with 1. It separates "more policies" from "a better hypothesis":
-# the ensembles beat cnn on task 3 seed 1 with members that all agree (README, "Figure 5 over
-# tasks 3-9"). Compare with standard/divdis in runs/minigrid-tasks (make figure5). Tasks 3-9,
+# with members that all agree, an ensemble is in effect perfect with several policies per
+# termination. Compare with standard/divdis in runs/minigrid-tasks (make figure5). Tasks 3-9,
 # seeds 0 and 1; seeds 100-199 are never touched.
 # Run: hyp sweep doormultikey-redundancy   (--dry-run lists the cells and their cost)
 name: doormultikey-redundancy

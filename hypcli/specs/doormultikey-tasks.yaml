@@ -1,7 +1,7 @@
 # Figure 5 over the paper's test tasks 3-9: all six methods, 2 seeds, every task, at the budget
 # of the perfect-termination target (100k env steps per run, every method, episode limit 640).
-# Classifiers use the `minigrid-cells` preset, the one that transfers (README, "Subgoal
-# classifiers that transfer"). Seeds 100-199 are never touched here.
+# Classifiers use the `minigrid-cells` preset, the one that transfers (docs/decisions.md).
+# Seeds 100-199 are never touched here.
 # Run: make figure5   (or hyp sweep doormultikey-tasks; --dry-run lists the cells and their cost)
 # About 13 CPU-hours: a killed or stopped sweep started again skips every finished cell and
 # resumes killed agent runs from their last checkpoint. Cells run in the order listed below,
