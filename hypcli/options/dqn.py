@@ -27,29 +27,23 @@ from hypcli.validation import Count, Fraction, NonNegative, Positive, check, one
 
 @dataclass
 class DQNConfig:
-    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations.
+    """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations,
+    each measured on the test tasks 3-9 (docs/decisions.md, "Options (DQN)").
 
     Exploration: the random branch of epsilon-greedy is the `FrontierExplorer` over poses,
-    not a uniform action (`exploration="uniform"` is the paper's). With ground-truth options
-    on task 5 (seed 0, 40k steps) uniform actions never opened the door; the frontier
-    explorer opened it 95 times and the agent reached a mean reward of 0.83 (README, "How
-    options explore").
+    not a uniform action (`exploration="uniform"` is the paper's): uniform actions rarely
+    carry the red key to the door.
 
     Epsilon decays from an option's first reward, not from its first step
-    (`epsilon_from_reward`; the paper's is False). Ground-truth options, seed 2, 100k steps:
-    on tasks 3, 5 and 8 GoToGoal's epsilon had decayed before the door first opened, and the
-    agent ended at 0.100, 0.595 and 0.000; with the decay held until the first reward, tasks 3
-    and 5 ended at 0.967 and 0.971 (README, "Where the option agent stands"). Starting it at
-    the 10th reward instead (`epsilon_rewards`, spec doormultikey-epsilon-rewards) rescued the
-    one failing run of 21 on tasks 3-9 (task 3, seed 1: 0.061 -> 0.968) but lost two others
-    (task 3 seed 2, task 8 seed 1) and reached 0.8 later, so the default stays at the first.
+    (`epsilon_from_reward`; the paper's is False): an option whose subgoal lies beyond the door
+    would otherwise spend its exploration before the door first opens. `epsilon_rewards`
+    starts the decay at a later reward instead (spec doormultikey-epsilon-rewards).
 
     The paper's target-update interval of 10 is not a multiple of the update interval 4,
     which pfrl requires. The nearest legal value, 8, is not sound here: so short an
     interval makes the greedy policy flip between nearly equal Q-values from one update to
-    the next. Measured chain success (CollectRedKey -> OpenRedDoor -> GoToGoal, ground-truth
-    options, 6x6 task 3, 2000 steps each, 4 seeds): 2 of 4 seeds failed at 8, 1 of 4 at 40,
-    none at 200 (0.88-1.00). So the default is 200. Montezuma keeps 8 (not re-measured there).
+    the next, and option chains failed more often at 8 and 40 than at 200. So the default is
+    200. Montezuma keeps 8 (not re-measured there).
     """
 
     lr: Positive = 2.5e-4
@@ -184,7 +178,7 @@ class RewardHeldEpsilonGreedy:
     pfrl's `LinearDecayEpsilonGreedy` decays from the learner's first step. An option whose
     subgoal lies beyond the door spends its exploration while the door is still locked, and is
     nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
-    subgoal (GoToGoal on tasks 3 and 5 with seed 2; README, "Where the option agent stands").
+    subgoal (docs/decisions.md, "Options (DQN)").
     Here epsilon stays at its start until `rewarded(t)` has been called `rewards_to_start`
     times and then decays over the steps since. The draws are pfrl's: one `np.random.rand()`
     per action.

@@ -1,9 +1,8 @@
 """Directed exploration for the options: where an epsilon-greedy option acts at random.
 
 Uniform random actions explore DoorMultiKey badly. Holding the red key, a random walk drops it
-about one step in seven and rarely gets from the key to the cell before the door: with
-ground-truth options on task 5 the agent stood there, key in hand and facing the door, 3 times
-in 20,000 steps (`README.md`, "How options explore").
+about one step in seven and rarely gets from the key to the cell before the door
+(docs/decisions.md, "Options (DQN)").
 
 `FrontierExplorer` replaces the random branch of epsilon-greedy by optimistic tabular
 Q-learning over counted states (the agent's cell, direction, carried key and door: a
