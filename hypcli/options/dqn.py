@@ -28,7 +28,7 @@ from hypcli.validation import Count, Fraction, NonNegative, Positive, check, one
 @dataclass
 class DQNConfig:
     """pfrl DQN settings; the defaults are the paper's MiniGrid preset but for three deviations,
-    each measured on the test tasks 3-9 (docs/decisions.md, "Options (DQN)").
+    each measured on the test tasks 3-9 (docs/decisions.md).
 
     Exploration: the random branch of epsilon-greedy is the `FrontierExplorer` over poses,
     not a uniform action (`exploration="uniform"` is the paper's): uniform actions rarely
@@ -178,7 +178,7 @@ class RewardHeldEpsilonGreedy:
     pfrl's `LinearDecayEpsilonGreedy` decays from the learner's first step. An option whose
     subgoal lies beyond the door spends its exploration while the door is still locked, and is
     nearly greedy, on Q-values that never saw a reward, by the time it could first reach the
-    subgoal (docs/decisions.md, "Options (DQN)").
+    subgoal (docs/decisions.md).
     Here epsilon stays at its start until `rewarded(t)` has been called `rewards_to_start`
     times and then decays over the steps since. The draws are pfrl's: one `np.random.rand()`
     per action.

@@ -2,7 +2,7 @@
 
 Uniform random actions explore DoorMultiKey badly. Holding the red key, a random walk drops it
 about one step in seven and rarely gets from the key to the cell before the door
-(docs/decisions.md, "Options (DQN)").
+(docs/decisions.md).
 
 `FrontierExplorer` replaces the random branch of epsilon-greedy by optimistic tabular
 Q-learning over counted states (the agent's cell, direction, carried key and door: a
