@@ -23,6 +23,9 @@ from hypcli.options.frames import Frames
 from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.provenance import NEUTRAL
 
+TORSOS = ("frames", "tiles")
+"""What the intra-option learner's grid torso reads: rendered frames, or tile-id grids."""
+
 
 @dataclass
 class DQNConfig:
@@ -88,12 +91,17 @@ class DQNConfig:
     epsilon_rewards: int = field(default=1, metadata={NEUTRAL: 1})
     """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
     measured worse on tasks 3-9)."""
+    torso: str = field(default="frames", metadata={NEUTRAL: "frames"})
+    """What the intra-option learner's network reads: rendered frames, or tile-id grids
+    (`TileTorso`: the same function and gradients up to float rounding, about 3x cheaper)."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:
             raise HypError(f"unknown count_over '{self.count_over}'; choose one of {', '.join(COUNT_OVER)}")
         if self.exploration not in EXPLORATION:
             raise HypError(f"unknown exploration '{self.exploration}'; choose one of {', '.join(EXPLORATION)}")
+        if self.torso not in TORSOS:
+            raise HypError(f"unknown torso '{self.torso}'; choose one of {', '.join(TORSOS)}")
         if self.epsilon_rewards < 1:
             raise HypError(f"epsilon_rewards must be at least 1, not {self.epsilon_rewards}")
 

@@ -33,8 +33,8 @@ from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.dqn import (DQNConfig, act_exploring, check_update_intervals, epsilon_greedy, make_dqn,
                                 random_branch, reward_explorer, rewarded_steps, set_rewarded_steps)
-from hypcli.options.frames import Frames, GridFrames
-from hypcli.options.networks import GridTorso, grid_of
+from hypcli.options.frames import Frames, GridFrames, TileGrids
+from hypcli.options.networks import GridTorso, TileTorso, grid_of
 from hypcli.options.pfrl_util import load_sampling, save_sampling
 from hypcli.options.priority_tree import prioritized_replay
 
@@ -93,16 +93,18 @@ class SeparateDQNs:
 
 
 class MultiHeadQ(nn.Module):
-    """Frames (N, C, H, W) uint8 -> Q-values (N, options, actions): one torso, a head per option."""
+    """Frames (N, C, H, W) uint8, or with `tiles` (the renderer's tile pixels) tile-id grids
+    (N, cells, cells) -> Q-values (N, options, actions): one torso, a head per option."""
 
-    def __init__(self, n_options: int, n_actions: int, hidden: int, grid: tuple[int, int, int]) -> None:
+    def __init__(self, n_options: int, n_actions: int, hidden: int, grid: tuple[int, int, int],
+                 tiles: np.ndarray | None = None) -> None:
         super().__init__()
         self.n_options, self.n_actions = n_options, n_actions
-        self.torso = GridTorso(3, hidden, grid=grid)
+        self.torso = GridTorso(3, hidden, grid=grid) if tiles is None else TileTorso(tiles, 3, hidden, grid=grid)
         self.heads = nn.Linear(hidden, n_options * n_actions)
 
-    def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.heads(self.torso(frames)).view(-1, self.n_options, self.n_actions)
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        return self.heads(self.torso(inputs)).view(-1, self.n_options, self.n_actions)
 
 
 class IntraOptionDQN:
@@ -118,7 +120,9 @@ class IntraOptionDQN:
     def __init__(self, config: DQNConfig, n_options: int, n_actions: int, renderer: LayoutRenderer) -> None:
         check_update_intervals(config)
         self.config, self.renderer, self.n_options = config, renderer, n_options
-        self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer))
+        tiles = renderer.tiles if config.torso == "tiles" else None
+        self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer), tiles)
+        self._inputs = renderer.render if tiles is None else TileGrids(renderer)
         self.target = copy.deepcopy(self.model).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.lr, fused=True)
         self.replay = prioritized_replay(config.replay_size)
@@ -127,7 +131,8 @@ class IntraOptionDQN:
         self.transitions = 0
 
     def _frames(self, states: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(self.renderer.render(states))
+        """What the network reads for a batch of states: frames, or tile-id grids."""
+        return torch.from_numpy(self._inputs(states))
 
     def greedy(self, index: int, state: np.ndarray) -> int:
         with torch.no_grad():

@@ -6,10 +6,16 @@ of border (8 x 10 px + 2 px = 84 px). The first convolution crops the border and
 tile-sized kernel and stride, so each position sees exactly one cell; a 3x3 convolution then
 mixes neighbours. ~0.3M parameters and ~1.5M MACs a frame, a small fraction of the Nature
 CNN's compute, which is what keeps the 15-option agent fast.
+
+Because a DoorMultiKey frame is an exact function of its tile ids, that first convolution is a
+lookup: `TileTorso` reads grids of tile ids and computes each tile's embedding from the
+convolution's weights and the renderer's tile pixels at every forward pass, so it is the same
+function of the same parameters, with the same gradients, without rendering a frame.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -45,6 +51,29 @@ class GridTorso(nn.Module):
         h = F.conv2d(x[:, :, lo:hi, lo:hi].float(), self.conv.weight * self.scale, self.conv.bias,
                      stride=self.tile)
         return self.net(h)
+
+
+class TileTorso(GridTorso):
+    """Tile-id grids (N, cells, cells) -> features (N, hidden): `GridTorso` on the frames the
+    ids render to, up to float rounding (the sums run in another order).
+
+    conv1 at a cell is W . pixels(tile) * scale + b, so the table of all tiles' embeddings is
+    one small matmul of the conv weight with the tiles' pixels, and a grid is an embedding
+    lookup into it. Gradients reach the conv weight through that matmul as they did through
+    the convolution. The parameters and their names are `GridTorso`'s, so state dicts load
+    either way; `tiles` (T, C, tile, tile) uint8 is kept out of them.
+    """
+
+    def __init__(self, tiles: np.ndarray, in_channels: int = 3, hidden: int = 128, scale: float = 1 / 255,
+                 grid: tuple[int, int, int] = GRID_8X8) -> None:
+        super().__init__(in_channels, hidden, scale, grid)
+        if tiles.shape[1:] != (in_channels, self.tile, self.tile):
+            raise ValueError(f"tiles of shape {tiles.shape[1:]} do not fit a {self.tile}px conv over {in_channels} channels")
+        self.register_buffer("patterns", torch.from_numpy(tiles.reshape(len(tiles), -1)).float(), persistent=False)
+
+    def forward(self, ids: torch.Tensor) -> torch.Tensor:
+        table = F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias)
+        return self.net(F.embedding(ids, table).permute(0, 3, 1, 2))
 
 
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
