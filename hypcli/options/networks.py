@@ -8,9 +8,10 @@ mixes neighbours. ~0.3M parameters and ~1.5M MACs a frame, a small fraction of t
 CNN's compute, which is what keeps the 15-option agent fast.
 
 Because a DoorMultiKey frame is an exact function of its tile ids, that first convolution is a
-lookup: `TileTorso` reads grids of tile ids and computes each tile's embedding from the
-convolution's weights and the renderer's tile pixels at every forward pass, so it is the same
-function of the same parameters, with the same gradients, without rendering a frame.
+lookup, and so is the 3x3 convolution after it (nine lookups a cell): `TileTorso` reads grids
+of tile ids and computes the tables from the convolutions' weights and the renderer's tile
+pixels at every forward pass, so it is the same function of the same parameters, with the
+same gradients, without rendering a frame or running either convolution.
 """
 
 from __future__ import annotations
@@ -57,11 +58,14 @@ class TileTorso(GridTorso):
     """Tile-id grids (N, cells, cells) -> features (N, hidden): `GridTorso` on the frames the
     ids render to, up to float rounding (the sums run in another order).
 
-    conv1 at a cell is W . pixels(tile) * scale + b, so the table of all tiles' embeddings is
-    one small matmul of the conv weight with the tiles' pixels, and a grid is an embedding
-    lookup into it. Gradients reach the conv weight through that matmul as they did through
-    the convolution. The parameters and their names are `GridTorso`'s, so state dicts load
-    either way; `tiles` (T, C, tile, tile) uint8 is kept out of them.
+    conv1 at a cell is W1 . pixels(tile) * scale + b1, so it is a lookup into a table of every
+    tile's embedding, one small matmul of W1 with the tiles' pixels. The 3x3 conv that follows
+    sees relu(conv1) of nine neighbouring cells, each a function of one tile id: its output at
+    a cell is b2 plus a sum of nine rows of the table W2[:, :, dy, dx] . relu(table), one per
+    neighbour (cells off the grid add nothing, as the zero padding did). Both tables are
+    recomputed from the weights at every forward pass, so gradients reach W1 and W2 as they did
+    through the convolutions, and the parameters and their names are `GridTorso`'s: state dicts
+    load either way. `tiles` (T, C, tile, tile) uint8 is kept out of them.
     """
 
     def __init__(self, tiles: np.ndarray, in_channels: int = 3, hidden: int = 128, scale: float = 1 / 255,
@@ -70,10 +74,31 @@ class TileTorso(GridTorso):
         if tiles.shape[1:] != (in_channels, self.tile, self.tile):
             raise ValueError(f"tiles of shape {tiles.shape[1:]} do not fit a {self.tile}px conv over {in_channels} channels")
         self.register_buffer("patterns", torch.from_numpy(tiles.reshape(len(tiles), -1)).float(), persistent=False)
+        self.n_tiles = len(tiles)
+
+    def neighbour_rows(self, ids: torch.Tensor) -> torch.Tensor:
+        """(N, cells, cells) tile ids -> (N * cells * cells, 9) rows of the 3x3 table: row
+        k * T + id for the neighbour at offset k, or the padding row 9 * T off the grid."""
+        n, cells, _ = ids.shape
+        padded = F.pad(ids, (1, 1, 1, 1), value=-1)
+        offsets = [padded[:, dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)]
+        near = torch.stack(offsets, dim=3)
+        rows = near + torch.arange(9) * self.n_tiles
+        return torch.where(near < 0, 9 * self.n_tiles, rows).view(-1, 9)
 
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
-        table = F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias)
-        return self.net(F.embedding(ids, table).permute(0, 3, 1, 2))
+        conv2, linear = self.net[1], self.net[4]
+        n, cells, _ = ids.shape
+        embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
+        # table[k * T + t] = W2[:, :, dy, dx] . relu(embedding[t]), k = 3 * dy + dx; then a zero row
+        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
+        table = torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+        rows = self.neighbour_rows(ids)
+        # which rows each cell sums, as a (cells, 9 T + 1) 0/1 matrix: one matmul, whose
+        # backward is one more, costs less here than a gather's scatter-add
+        picks = torch.zeros(len(rows), len(table)).scatter_(1, rows, 1.0)
+        h = F.relu(torch.addmm(conv2.bias, picks, table)).view(n, cells, cells, -1).permute(0, 3, 1, 2).flatten(1)
+        return F.relu(linear(h))
 
 
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
