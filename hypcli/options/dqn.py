@@ -165,6 +165,9 @@ def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
     """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
     states that `frames` turns into the network's input."""
     check_update_intervals(config)
+    if config.torso != "frames":
+        raise HypError(f"torso '{config.torso}' is the intra-option learner's; pfrl's DQNs "
+                       "(separate option learning, flat-dqn) read frames")
     pfrl = import_pfrl()
     model = frames.q_network(n_actions, config.hidden)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)

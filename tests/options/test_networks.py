@@ -10,7 +10,8 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.layout import DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig
-from hypcli.options.frames import TileGrids
+from hypcli.options.dqn import make_dqn
+from hypcli.options.frames import GridFrames, TileGrids
 from hypcli.options.learning import IntraOptionDQN
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
 
@@ -88,3 +89,9 @@ def test_the_intra_learner_on_tiles_has_the_frame_learners_q_values() -> None:
 def test_an_unknown_torso_is_refused() -> None:
     with pytest.raises(HypError, match="unknown torso 'pixels'"):
         DQNConfig(torso="pixels")
+
+
+def test_pfrls_dqns_refuse_the_tile_torso_rather_than_ignore_it() -> None:
+    env = DoorMultiKeyEnv(task_seed=3)
+    with pytest.raises(HypError, match="torso 'tiles' is the intra-option learner's"):
+        make_dqn(DQNConfig(torso="tiles"), 7, GridFrames(env.renderer))
