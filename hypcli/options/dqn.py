@@ -93,7 +93,9 @@ class DQNConfig:
     measured worse on tasks 3-9)."""
     torso: str = field(default="frames", metadata={NEUTRAL: "frames"})
     """What the intra-option learner's network reads: rendered frames, or tile-id grids
-    (`TileTorso`: the same function and gradients up to float rounding, about 3x cheaper)."""
+    (`TileTorso`: the same function and gradients up to float rounding; a 15-option agent took
+    1.26x fewer CPU-seconds a step, benchmarks/bench_agent_speed.py). Off by default until the
+    figures are rerun with it."""
 
     def __post_init__(self) -> None:
         if self.count_over not in COUNT_OVER:
