@@ -179,8 +179,13 @@ def test_plan_resolves_refs_templates_and_digests(tmp_path) -> None:
 
 
 def test_a_setting_at_its_neutral_value_leaves_the_digest_as_before_it_existed(tmp_path) -> None:
-    """DQNConfig.epsilon_rewards came after cells had run: at 1 it must not make them stale."""
+    """DQNConfig.epsilon_rewards came after cells had run: at 1 it must not make them stale
+    (nor must any other setting that came later, at its neutral value)."""
+    from dataclasses import fields
+
     from hypcli.experiments.sweep import digest
+    from hypcli.options import DQNConfig
+    from hypcli.provenance import NEUTRAL
 
     def agent_cell(dqn: str) -> object:
         text = f"""
@@ -196,8 +201,9 @@ stages:
     plain, one, ten = agent_cell(""), agent_cell(", dqn: {epsilon_rewards: 1}"), \
         agent_cell(", dqn: {epsilon_rewards: 10}")
     assert plain.config["dqn"]["epsilon_rewards"] == 1  # the record keeps every setting
-    before = {**plain.config, "dqn": {k: v for k, v in plain.config["dqn"].items()
-                                      if k != "epsilon_rewards"}}
+    later = {f.name for f in fields(DQNConfig) if NEUTRAL in f.metadata}
+    assert "epsilon_rewards" in later
+    before = {**plain.config, "dqn": {k: v for k, v in plain.config["dqn"].items() if k not in later}}
     assert plain.digest == one.digest == digest({"type": "run-agent", "config": before, "inputs": []})
     assert ten.digest != plain.digest
 
