@@ -24,6 +24,9 @@ from hypcli.options.pfrl_util import identity, import_pfrl
 from hypcli.provenance import NEUTRAL
 from hypcli.validation import Count, Fraction, NonNegative, Positive, check, one_of
 
+TORSOS = ("frames", "tiles")
+"""What the intra-option learner's grid torso reads: rendered frames, or tile-id grids."""
+
 
 @dataclass
 class DQNConfig:
@@ -83,10 +86,16 @@ class DQNConfig:
     epsilon_rewards: Count = field(default=1, metadata={NEUTRAL: 1})
     """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
     measured worse on tasks 3-9)."""
+    torso: str = field(default="frames", metadata={NEUTRAL: "frames"})
+    """What the intra-option learner's network reads: rendered frames, or tile-id grids
+    (`TileTorso`: the same function and gradients up to float rounding; a 15-option agent took
+    1.26x fewer CPU-seconds a step, benchmarks/bench_agent_speed.py). Off by default until the
+    figures are rerun with it."""
 
     def __post_init__(self) -> None:
         one_of("count_over", self.count_over, COUNT_OVER)
         one_of("exploration", self.exploration, EXPLORATION)
+        one_of("torso", self.torso, TORSOS)
         check(self)
         check_update_intervals(self)
 
@@ -150,7 +159,10 @@ def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
     """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
     states that `frames` turns into the network's input."""
     check_update_intervals(config)
-    pfrl = import_pfrl()
+    if config.torso != "frames":
+        raise HypError(f"torso '{config.torso}' is the intra-option learner's; pfrl's DQNs "
+                       "(separate option learning, flat-dqn) read frames")
+    import_pfrl()  # a clear error when the rl extra is missing
     model = frames.q_network(n_actions, config.hidden)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     replay = frames.replay(config.replay_size)
