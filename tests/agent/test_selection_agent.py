@@ -125,7 +125,7 @@ def test_bandit_learns_the_member_that_leads_to_reward() -> None:
     ({"method": "planted", "selection": "greedy"}, "unknown selection 'greedy'"),
     ({"method": "planted", "decoys": "sideways"}, "unknown decoy kind 'sideways'"),
     ({"method": "planted", "classifiers": Path("somewhere")}, "drop --classifiers"),
-    ({"method": "perfect", "policies": 0}, "at least 1"),
+    ({"method": "perfect", "policies": 0}, "policies must be an integer >= 1"),
 ])
 def test_bad_settings_are_one_line_errors(kw: dict, words: str) -> None:
     env = VisitCountingEnv(task_seed=3, size=6)

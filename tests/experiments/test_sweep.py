@@ -180,9 +180,10 @@ def test_plan_resolves_refs_templates_and_digests(tmp_path) -> None:
 
 def test_a_setting_at_its_neutral_value_leaves_the_digest_as_before_it_existed(tmp_path) -> None:
     """DQNConfig.epsilon_rewards came after cells had run: at 1 it must not make them stale
-    (nor must any other setting that came later, at its neutral value)."""
+    (nor must any other setting of the agent or its DQN that came later, at its neutral value)."""
     from dataclasses import fields
 
+    from hypcli.agent import AgentConfig
     from hypcli.experiments.sweep import digest
     from hypcli.options import DQNConfig
     from hypcli.provenance import NEUTRAL
@@ -203,7 +204,9 @@ stages:
     assert plain.config["dqn"]["epsilon_rewards"] == 1  # the record keeps every setting
     later = {f.name for f in fields(DQNConfig) if NEUTRAL in f.metadata}
     assert "epsilon_rewards" in later
-    before = {**plain.config, "dqn": {k: v for k, v in plain.config["dqn"].items() if k not in later}}
+    later_agent = {f.name for f in fields(AgentConfig) if NEUTRAL in f.metadata}
+    before = {**{k: v for k, v in plain.config.items() if k not in later_agent},
+              "dqn": {k: v for k, v in plain.config["dqn"].items() if k not in later}}
     assert plain.digest == one.digest == digest({"type": "run-agent", "config": before, "inputs": []})
     assert ten.digest != plain.digest
 
