@@ -149,7 +149,7 @@ def test_open_continues_the_same_config_and_names_a_difference(tmp_path: Path) -
     from hypcli.runfolder import RunFolder
 
     out = tmp_path / "run"
-    run = RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 1}, "seeds": [0]})
+    RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 1}, "seeds": [0]})
     (out / "cell.json").write_text("{}")
     again = RunFolder.open(out, "hypcli.test", 1, "test run", {"a": {"b": 1}, "seeds": [0, 1]},
                            may_differ=("seeds",))

@@ -8,6 +8,8 @@ resize, and lets replay buffers keep compact states instead of frames.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from minigrid.core.grid import Grid
 from minigrid.core.world_object import Door, Goal, Key, Wall, WorldObj
@@ -50,10 +52,12 @@ class LayoutRenderer:
         self.tiles = np.stack(tiles)
         self.frame_base = np.zeros((3, obs_size, obs_size), dtype=np.uint8)
         size, ts, pad = layout.size, tile_size, self.pad
+        self.base_ids = np.empty((size, size), dtype=np.int64)  # the static layout's tile ids
         for y in range(size):
             for x in range(size):
                 wall = x in (0, size - 1) or y in (0, size - 1) or x == layout.wall_x
                 tile = self.wall if wall else (self.goal if (x, y) == layout.goal else self.empty)
+                self.base_ids[y, x] = tile
                 self.frame_base[:, pad + y * ts:pad + (y + 1) * ts, pad + x * ts:pad + (x + 1) * ts] = \
                     self.tiles[tile]
         side = obs_size
@@ -70,25 +74,18 @@ class LayoutRenderer:
         corner = rows * self._frame_size + (pad + y * ts) * side + pad + x * ts
         out.reshape(-1)[corner[:, None] + self._tile_offsets] = self._flat_tiles[tiles]
 
-    def render(self, states: np.ndarray) -> np.ndarray:
-        """Frames for (N, STATE_SIZE) states: (N, 3, obs_size, obs_size) uint8.
-
-        Starts from the layout's static frame (walls, floor, goal) and paints the cells that
-        a state changes: the door, the keys on the floor and the agent.
-        """
-        states = np.atleast_2d(np.asarray(states, dtype=np.int64))
+    def _changes(self, states: np.ndarray) -> Iterator[tuple[np.ndarray, ...]]:
+        """What states change on the static layout, in painting order (the door, the keys on
+        the floor, the agent): (rows, x, y, tile ids), one cell per row."""
         n = len(states)
         rows = np.arange(n)
-        out = np.empty((n, 3, self.obs_size, self.obs_size), dtype=np.uint8)
-        out[:] = self.frame_base
         dx, dy = self.layout.door
         door = states[:, 4]
-        self._paint(out, rows, np.full(n, dx), np.full(n, dy), self.door_tiles[door])
+        yield rows, np.full(n, dx), np.full(n, dy), self.door_tiles[door]
         for color in range(len(KEY_COLORS)):
             kx, ky = states[:, 5 + 2 * color], states[:, 6 + 2 * color]
             on_floor = kx >= 0
-            self._paint(out, rows[on_floor], kx[on_floor], ky[on_floor],
-                        np.full(int(on_floor.sum()), self.key_tiles[color]))
+            yield rows[on_floor], kx[on_floor], ky[on_floor], np.full(int(on_floor.sum()), self.key_tiles[color])
         ax, ay, adir = states[:, 0], states[:, 1], states[:, 2]
         gx, gy = self.layout.goal
         under = np.where((ax == gx) & (ay == gy), self.goal, self.empty)
@@ -96,5 +93,26 @@ class LayoutRenderer:
         if (in_door & (door != DOOR_OPEN)).any():
             raise ValueError("a state puts the agent inside a closed door")
         under = np.where(in_door, self.door_open, under)
-        self._paint(out, rows, ax, ay, self.agent_lut[under, adir])
+        yield rows, ax, ay, self.agent_lut[under, adir]
+
+    def render(self, states: np.ndarray) -> np.ndarray:
+        """Frames for (N, STATE_SIZE) states: (N, 3, obs_size, obs_size) uint8.
+
+        Starts from the layout's static frame (walls, floor, goal) and paints the cells that
+        a state changes: the door, the keys on the floor and the agent.
+        """
+        states = np.atleast_2d(np.asarray(states, dtype=np.int64))
+        out = np.empty((len(states), 3, self.obs_size, self.obs_size), dtype=np.uint8)
+        out[:] = self.frame_base
+        for rows, x, y, tiles in self._changes(states):
+            self._paint(out, rows, x, y, tiles)
         return out
+
+    def tile_ids(self, states: np.ndarray) -> np.ndarray:
+        """(N, size, size) int64 ids into `tiles`: cell (y, x) of a state's frame is
+        `tiles[ids[y, x]]`, exactly as `render` paints it."""
+        states = np.atleast_2d(np.asarray(states, dtype=np.int64))
+        ids = np.repeat(self.base_ids[None], len(states), axis=0)
+        for rows, x, y, tiles in self._changes(states):
+            ids[rows, y, x] = tiles
+        return ids

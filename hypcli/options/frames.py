@@ -8,8 +8,8 @@ the Q-network and the replay for them, and turns a batch of states into frames i
 - `StackFrames` (Montezuma): a state is a handle into a ring of 84x84 frames (`FrameStore`)
   that the env pushes each new frame into; a handle stands for the 4-frame stack ending there.
 
-`TileGrids` turns DoorMultiKey states into the grids of tile ids that their frames are drawn
-from, the input of `TileTorso`.
+`TileTorso` reads no frames: `LayoutRenderer.tile_ids` gives the grid of tile ids that a
+state's frame is drawn from.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from typing import Any, Protocol
 import numpy as np
 from torch import nn
 
-from hypcli.envs.layout import DOOR_OPEN, KEY_COLORS
 from hypcli.envs.render import LayoutRenderer
 from hypcli.options.networks import grid_of, q_network, stack_q_network
 from hypcli.options.pfrl_util import RenderStates
@@ -90,39 +89,3 @@ class StackFrames:
 
     def batch_states(self, replay: Any) -> Any:
         return replay.batch_states
-
-
-class TileGrids:
-    """DoorMultiKey states (N, STATE_SIZE) -> (N, cells, cells) int64 ids into `renderer.tiles`:
-    cell (y, x) of a state's frame is `renderer.tiles[ids[y, x]]`, painted as `render` paints
-    it (the static layout, then the door, the keys on the floor and the agent)."""
-
-    def __init__(self, renderer: LayoutRenderer) -> None:
-        self.renderer = renderer
-        layout, size = renderer.layout, renderer.layout.size
-        self.base = np.full((size, size), renderer.empty, dtype=np.int64)
-        self.base[:, [0, size - 1, layout.wall_x]] = renderer.wall
-        self.base[[0, size - 1], :] = renderer.wall
-        self.base[layout.goal[1], layout.goal[0]] = renderer.goal
-
-    def __call__(self, states: np.ndarray) -> np.ndarray:
-        r = self.renderer
-        states = np.atleast_2d(np.asarray(states, dtype=np.int64))
-        n = len(states)
-        rows = np.arange(n)
-        ids = np.repeat(self.base[None], n, axis=0)
-        dx, dy = r.layout.door
-        door = states[:, 4]
-        ids[:, dy, dx] = r.door_tiles[door]
-        for color in range(len(KEY_COLORS)):
-            kx, ky = states[:, 5 + 2 * color], states[:, 6 + 2 * color]
-            on_floor = kx >= 0
-            ids[rows[on_floor], ky[on_floor], kx[on_floor]] = r.key_tiles[color]
-        ax, ay, adir = states[:, 0], states[:, 1], states[:, 2]
-        gx, gy = r.layout.goal
-        under = np.where((ax == gx) & (ay == gy), r.goal, r.empty)
-        in_door = (ax == dx) & (ay == dy)
-        if (in_door & (door != DOOR_OPEN)).any():
-            raise ValueError("a state puts the agent inside a closed door")
-        ids[rows, ay, ax] = r.agent_lut[np.where(in_door, r.door_open, under), adir]
-        return ids

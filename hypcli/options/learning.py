@@ -33,7 +33,7 @@ from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.dqn import (DQNConfig, act_exploring, check_update_intervals, epsilon_greedy, make_dqn,
                                 random_branch, reward_explorer, rewarded_steps, set_rewarded_steps)
-from hypcli.options.frames import Frames, GridFrames, TileGrids
+from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
 from hypcli.options.pfrl_util import load_sampling, save_sampling
 from hypcli.options.priority_tree import prioritized_replay
@@ -122,7 +122,7 @@ class IntraOptionDQN:
         self.config, self.renderer, self.n_options = config, renderer, n_options
         tiles = renderer.tiles if config.torso == "tiles" else None
         self.model = MultiHeadQ(n_options, n_actions, config.hidden, grid_of(renderer), tiles)
-        self._inputs = renderer.render if tiles is None else TileGrids(renderer)
+        self._inputs = renderer.render if tiles is None else renderer.tile_ids
         self.target = copy.deepcopy(self.model).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=config.lr, fused=True)
         self.replay = prioritized_replay(config.replay_size)

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
 from hypcli.agent.hierarchical import TERMINATION_FIELDS

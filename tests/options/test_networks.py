@@ -11,7 +11,7 @@ from hypcli.envs.layout import DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig
 from hypcli.options.dqn import make_dqn
-from hypcli.options.frames import GridFrames, TileGrids
+from hypcli.options.frames import GridFrames
 from hypcli.options.learning import IntraOptionDQN
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
 
@@ -40,7 +40,7 @@ def test_tile_grids_draw_the_rendered_frames() -> None:
     env = DoorMultiKeyEnv(task_seed=3)
     states = varied_states(env)
     r = env.renderer
-    ids = TileGrids(r)(states)
+    ids = r.tile_ids(states)
     assert len(np.unique(ids)) == len(r.tiles)  # every tile is exercised
     tile, pad, cells = grid_of(r)
     crop = r.render(states)[:, :, pad:pad + cells * tile, pad:pad + cells * tile]
@@ -59,7 +59,7 @@ def test_tile_torso_equals_the_frame_torso_in_value_and_gradient() -> None:
     tiles_torso = TileTorso(r.tiles, grid=grid_of(r))
     tiles_torso.load_state_dict(frames_torso.state_dict())
     by_frames = frames_torso(torch.from_numpy(r.render(states)))
-    by_tiles = tiles_torso(torch.from_numpy(TileGrids(r)(states)))
+    by_tiles = tiles_torso(torch.from_numpy(r.tile_ids(states)))
     torch.testing.assert_close(by_tiles, by_frames, rtol=1e-5, atol=1e-5)
     weights = torch.randn_like(by_frames)
     (by_frames * weights).sum().backward()
