@@ -105,7 +105,7 @@ def _replay_bytes(lean: bool, replay) -> float:
 
 def child(mode: str, lean: bool) -> dict:
     torch.set_num_threads(1)
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
+    from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
     from hypcli.options.frame_replay import FrameReplayBuffer
     from hypcli.options.frames import StackFrames
     from hypcli.options.dqn import make_dqn

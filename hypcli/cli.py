@@ -24,8 +24,8 @@ from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
-from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
-from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
+from hypcli.experiments.stages.montezuma.classifier import MontezumaClassifierConfig
+from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
 from hypcli.options.train import TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, default, field_type, given, option
@@ -400,7 +400,7 @@ def plot_cmd(
         help="Method of the run Figure 6 shows (default: divdis, else standard).")] = None,
 ) -> None:
     """Draw Figure 5 (reward over training per method) and Figure 6 (termination positions)."""
-    from hypcli.experiments.plots import make_figures
+    from hypcli.experiments.reporting.plots import make_figures
 
     with claim_output(out_dir, folder=True):
         paths, table = make_figures(runs, out_dir, subgoal=subgoal, method=method)
@@ -447,8 +447,8 @@ def montezuma_classifier_cmd(
     """Figure 2: add ladder rooms step by step, retrain each method, score on all ladder rooms."""
     from rich.table import Table
 
-    from hypcli.experiments.montezuma import run_montezuma_classifier
-    from hypcli.experiments.montezuma_classifier import read_cells, summarize
+    from hypcli.experiments.stages.montezuma.commands import run_montezuma_classifier
+    from hypcli.experiments.stages.montezuma.classifier import read_cells, summarize
 
     config = MontezumaClassifierConfig(
         out=out_path, scale=scale, seeds=tuple(parse_seeds(seeds)),
@@ -492,9 +492,9 @@ def montezuma_policy_cmd(
     """Figures 3 and 4: DQN options from every ladder top, terminated by each method's best member."""
     from rich.table import Table
 
-    from hypcli.experiments.montezuma import run_montezuma_policy
-    from hypcli.experiments.montezuma_classifier import read_cells
-    from hypcli.experiments.montezuma_policy import OPTION_FORMAT, summarize
+    from hypcli.experiments.stages.montezuma.commands import run_montezuma_policy
+    from hypcli.experiments.stages.montezuma.classifier import read_cells
+    from hypcli.experiments.stages.montezuma.policy import OPTION_FORMAT, summarize
 
     config = MontezumaPolicyConfig(
         classifiers=classifiers, out=out_path, scale=scale,
@@ -539,7 +539,7 @@ def sweep_cmd(
     import yaml
     from rich.table import Table
 
-    from hypcli.experiments.sweep import is_done, load_spec, plan, rate_assumptions, run_sweep
+    from hypcli.experiments.sweep.driver import is_done, load_spec, plan, rate_assumptions, run_sweep
     from hypcli.progress import format_seconds
     from hypcli.runfolder import check_output
 
@@ -590,7 +590,7 @@ def report_cmd(
         "--out", help="Folder for the page: report.md, report.json, figures.")] = Path("report"),
 ) -> None:
     """Write the results page: each claim of the paper checked, every run's table, the figures."""
-    from hypcli.experiments.report import write_report
+    from hypcli.experiments.reporting.report import write_report
 
     with claim_output(out_dir, folder=True):
         path = write_report(runs, out_dir)
@@ -602,7 +602,7 @@ def render_page_cmd(
     page: Annotated[Path, typer.Argument(help="A results page folder (holds report.json).")],
 ) -> None:
     """Rewrite a results page's report.md from its report.json alone (no runs read)."""
-    from hypcli.experiments.pages import render_folder
+    from hypcli.experiments.reporting.pages import render_folder
 
     out.print(f"wrote {render_folder(page)}")
 

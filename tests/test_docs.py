@@ -115,7 +115,7 @@ def test_readme_is_a_short_front_door() -> None:
 def test_every_hyp_line_in_the_readme_parses(monkeypatch, capsys) -> None:
     from cli_in_process import hyp
 
-    from hypcli.experiments.sweep import spec_names
+    from hypcli.experiments.sweep.driver import spec_names
 
     commands = _code_lines(README.read_text())
     assert len(commands) >= 8, commands
@@ -131,7 +131,7 @@ def test_every_hyp_line_in_the_readme_parses(monkeypatch, capsys) -> None:
 
 
 def test_every_spec_and_doc_the_readme_names_exists() -> None:
-    from hypcli.experiments.sweep import spec_names
+    from hypcli.experiments.sweep.driver import spec_names
 
     text = README.read_text()
     for name in re.findall(r"`((?:doormultikey|montezuma)-[a-z0-9-]+)`", text):
@@ -206,7 +206,7 @@ def test_there_are_committed_results_pages() -> None:
 
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: p.name)
 def test_each_results_page_regenerates_byte_for_byte(page: Path) -> None:
-    from hypcli.experiments.pages import load_data, render_page
+    from hypcli.experiments.reporting.pages import load_data, render_page
 
     assert render_page(load_data(page)) == (page / "report.md").read_text()
     for figure in load_data(page)["figures"]:
@@ -214,7 +214,7 @@ def test_each_results_page_regenerates_byte_for_byte(page: Path) -> None:
 
 
 def test_steps_to_is_the_first_window_that_reaches_the_level() -> None:
-    from hypcli.experiments.pages import steps_to
+    from hypcli.experiments.reporting.pages import steps_to
 
     rewards = [0.0] * 5 + [1.0] * 20 + [0.0] * 3
     episodes = [[100 * (i + 1), r, 100, 1] for i, r in enumerate(rewards)]
@@ -252,7 +252,7 @@ def test_a_real_sweeps_page_holds_its_runs_and_regenerates(tiny_sweep: Path, tmp
                                                            capsys) -> None:
     from cli_in_process import hyp
 
-    from hypcli.experiments.pages import steps_to
+    from hypcli.experiments.reporting.pages import steps_to
 
     page = tmp_path / "page"
     code, _, err = hyp(monkeypatch, capsys, "report", tiny_sweep, "--out", page)

@@ -14,11 +14,13 @@ import hypcli
 ROOT = Path(hypcli.__file__).resolve().parent
 
 COMMANDS = {"hypcli.__main__", "hypcli.cli", "hypcli.classifiers.commands", "hypcli.options.train",
-            "hypcli.experiments.sweep", "hypcli.experiments.report", "hypcli.experiments.montezuma"}
+            "hypcli.experiments.sweep.driver", "hypcli.experiments.reporting.report",
+            "hypcli.experiments.stages.montezuma.commands"}
 """Command modules: each is the entry of `hyp` commands and holds nothing another stage builds on
 (`hypcli.options.train` is the train-options stage; the options themselves live beside it)."""
 
-RUNNERS = {"hypcli.__main__", "hypcli.cli", "hypcli.experiments.stages", "hypcli.experiments.montezuma"}
+RUNNERS = {"hypcli.__main__", "hypcli.cli", "hypcli.experiments.stages.table",
+           "hypcli.experiments.stages.montezuma.commands"}
 """The modules that run commands, and so may import command modules: the command line, the
 sweep's table of stage types, and the Montezuma commands, which run their cells through the
 sweep's engine."""

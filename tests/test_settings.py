@@ -19,8 +19,8 @@ from hypcli.classifiers.config import PRESET_KEYS, ClassifierConfig, load_preset
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.errors import HypError
-from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig
-from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
+from hypcli.experiments.stages.montezuma.classifier import MontezumaClassifierConfig
+from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
 from hypcli.options import DQNConfig
 from hypcli.options.train import TrainOptionsConfig
 from hypcli.settings import build, default, field_docs, help_text, option

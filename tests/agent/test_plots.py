@@ -10,7 +10,7 @@ import pytest
 
 from hypcli.agent import AgentConfig, run_agent
 from hypcli.errors import HypError
-from hypcli.experiments.plots import figure6, find_agent_runs, make_figures, reward_curve
+from hypcli.experiments.reporting.plots import figure6, find_agent_runs, make_figures, reward_curve
 from hypcli.options import DQNConfig
 
 

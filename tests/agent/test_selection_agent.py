@@ -15,8 +15,8 @@ from hypcli.agent.visits import VisitCountingEnv, load_visited
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
-from hypcli.experiments.plots import find_agent_runs
-from hypcli.experiments.selection import run_selection
+from hypcli.experiments.reporting.plots import find_agent_runs
+from hypcli.experiments.reporting.selection import run_selection
 from hypcli.options import DQNConfig
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.planted import placement, planted_terminations

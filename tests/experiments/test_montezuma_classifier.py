@@ -17,8 +17,8 @@ import pytest
 
 from hypcli.errors import HypError
 from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
-from hypcli.experiments.montezuma import run_montezuma_classifier
-from hypcli.experiments.montezuma_classifier import (SCALES, MontezumaClassifierConfig, _classifier_config,
+from hypcli.experiments.stages.montezuma.commands import run_montezuma_classifier
+from hypcli.experiments.stages.montezuma.classifier import (SCALES, MontezumaClassifierConfig, _classifier_config,
                                                      check_config, grid_stages, member_scores,
                                                      open_data, read_cells, training_data)
 
@@ -166,7 +166,7 @@ def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None
 def test_room_steps_and_counts_give_the_cells() -> None:
     config = check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), [0, 4, 10]), room_counts=(3, 1),
                                                     seeds=(0,), methods=("dbat", "cnn")))
-    from hypcli.experiments.sweep import parse_spec, plan
+    from hypcli.experiments.sweep.driver import parse_spec, plan
     import yaml
 
     spec = parse_spec(yaml.safe_dump({"stages": grid_stages(config)}), "test", Path("/tmp/unused"))
@@ -214,7 +214,7 @@ def test_killed_force_leaves_the_old_run_byte_identical(tiny_run: Path) -> None:
     one, leaves the old complete run as it was, and the next run clears what was left."""
     import signal
 
-    from hypcli.experiments.montezuma_classifier import read_experiment
+    from hypcli.experiments.stages.montezuma.classifier import read_experiment
 
     before = _tree(tiny_run)
     proc = subprocess.Popen([sys.executable, "-m", "hypcli", "montezuma-classifier", "--out", str(tiny_run),

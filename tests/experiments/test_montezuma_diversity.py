@@ -14,7 +14,7 @@ import pytest
 
 from hypcli.data.schema import open_dataset
 from hypcli.errors import HypError
-from hypcli.experiments.montezuma_diversity import (CONFIRM_SEED, best_advantage, confirm,
+from hypcli.experiments.stages.montezuma.diversity import (CONFIRM_SEED, best_advantage, confirm,
                                                     diversity_table, read_cells, write_study)
 
 # best-member balanced accuracy per (method, seed) at step count 1, and at 7 for cnn
@@ -122,7 +122,7 @@ def test_confirm_scores_each_chosen_member_on_the_fresh_set(study_runs: Path, la
 
 
 def test_study_files_and_report_row(study_runs: Path, confirm_set: Path, tmp_path: Path) -> None:
-    from hypcli.experiments.report import write_report
+    from hypcli.experiments.reporting.report import write_report
 
     out = write_study([study_runs / "baselines", study_runs / "divdis"], tmp_path / "study", confirm_set)
     fresh = open_dataset(confirm_set, load_observations=False)
@@ -145,7 +145,7 @@ def test_study_files_and_report_row(study_runs: Path, confirm_set: Path, tmp_pat
 
 
 def test_no_results_is_one_line(tmp_path: Path, study_runs: Path) -> None:
-    from hypcli.experiments.stages import STAGE_TYPES
+    from hypcli.experiments.stages.table import STAGE_TYPES
 
     with pytest.raises(HypError, match="no Montezuma classifier cells under"):
         read_cells([tmp_path])

@@ -16,10 +16,10 @@ import pytest
 
 from hypcli.envs.ladders import termination_distance
 from hypcli.errors import HypError
-from hypcli.experiments import montezuma_policy
-from hypcli.experiments.montezuma import run_montezuma_policy
-from hypcli.experiments.montezuma_classifier import read_cells
-from hypcli.experiments.montezuma_policy import (OPTION_FORMAT, SCALES, MontezumaPolicyConfig,
+from hypcli.experiments.stages.montezuma import policy as montezuma_policy
+from hypcli.experiments.stages.montezuma.commands import run_montezuma_policy
+from hypcli.experiments.stages.montezuma.classifier import read_cells
+from hypcli.experiments.stages.montezuma.policy import (OPTION_FORMAT, SCALES, MontezumaPolicyConfig,
                                                  PolicyScale, summarize)
 
 # 80 DQN steps (updates from step 32), 3 executions of at most 12 steps, two ladders:

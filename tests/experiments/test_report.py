@@ -10,7 +10,7 @@ import numpy as np
 
 from hypcli.agent.hierarchical import TERMINATION_FIELDS
 from hypcli.envs.layout import make_layout
-from hypcli.experiments.report import write_report
+from hypcli.experiments.reporting.report import write_report
 
 SUBGOALS = ("CollectRedKey", "CollectGreenKey")
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hypcli.envs.doormultikey import make_layout
-from hypcli.experiments.selection import (balanced_accuracy, k_figure, right_pairs, run_selection,
+from hypcli.experiments.reporting.selection import (balanced_accuracy, k_figure, right_pairs, run_selection,
                                           selection_figure, stays_most_from, steps_to)
 
 
@@ -90,7 +90,7 @@ def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):
 
 
 def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
-    from hypcli.experiments.sweep import load_spec, plan
+    from hypcli.experiments.sweep.driver import load_spec, plan
 
     def agents(name: str) -> list[dict]:
         return [c.config for c in plan(load_spec(name, runs=tmp_path)) if c.stage.type == "run-agent"]
@@ -109,7 +109,7 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
 
 
 def test_runs_of_other_settings_get_their_own_figure5_line():
-    from hypcli.experiments.plots import run_label
+    from hypcli.experiments.reporting.plots import run_label
 
     assert run_label({"method": "perfect", "config": {"grid_size": 8}}) == "perfect"
     assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"

@@ -19,12 +19,12 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
 - Figure 6 (divdis runs, subgoal FIGURE6_SUBGOAL): the most chosen hypothesis fires (ends its
   execution itself, not by the option timeout) where the subgoal truly holds at least MOST_TRUE
   of the time, the least chosen at most LEAST_TRUE (mean over runs).
-- Selection (`hypcli.experiments.selection`): in planted runs with PPO's choice, the most chosen
-  member of each needed subgoal is the true one in at least MOST_RIGHT of (run, subgoal)
-  pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches 0.8 in at most
-  K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the ensembles'
-  most chosen members are their most accurate ones (MOST_RIGHT of the pairs where members
-  differ by more than DIFFER); otherwise its row says what produced the gap.
+- Selection (`hypcli.experiments.reporting.selection`): in planted runs with PPO's choice,
+  the most chosen member of each needed subgoal is the true one in at least MOST_RIGHT of
+  (run, subgoal) pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
+  0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
+  ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
+  members differ by more than DIFFER); otherwise its row says what produced the gap.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from hypcli.errors import HypError
-from hypcli.experiments.pages import page_data, write_page
+from hypcli.experiments.reporting.pages import page_data, write_page
 from hypcli.provenance import find_records
 
 CHANCE_BAND = 0.05
@@ -92,7 +92,7 @@ def verdict(ok: bool) -> str:
 # -- reading ------------------------------------------------------------------------------------
 
 def agent_runs(root: Path) -> list[dict[str, Any]]:
-    from hypcli.experiments.plots import find_agent_runs
+    from hypcli.experiments.reporting.plots import find_agent_runs
 
     try:
         return find_agent_runs(root)
@@ -104,7 +104,7 @@ def pooled_results(root: Path, fmt_name: str) -> dict[str, Any] | None:
     """The cells of one Montezuma experiment (classifier or option cells of format `fmt_name`)
     under `root`, pooled over folders with the same settings (the group with the most cells);
     None when there is none."""
-    from hypcli.experiments.montezuma_classifier import read_cells
+    from hypcli.experiments.stages.montezuma.classifier import read_cells
 
     groups: dict[str, list[dict[str, Any]]] = {}
     for cell in read_cells(root, fmt_name):
@@ -186,7 +186,7 @@ def figure2_rows(results: dict[str, Any] | None) -> list[Row]:
 
 def diversity_row(root: Path) -> tuple[Row, Path] | None:
     """The diversity study's verdict at one room step, when a study lies under `root`."""
-    from hypcli.experiments.montezuma_diversity import FORMAT
+    from hypcli.experiments.stages.montezuma.diversity import FORMAT
 
     for path, record in find_records(root, "diversity.json", FORMAT):
         paper = ("Figure 2 (diversity study): some diversity setting gives the ensemble's best "
@@ -221,7 +221,7 @@ def figure3_row(results: dict[str, Any] | None) -> Row:
     crit = f"divdis mean distance at most {HALVED} x cnn's at one room (ratio per seed, then mean)"
     if results is None:
         return Row("Figure 3, one room", paper, "-", "not run", crit)
-    from hypcli.experiments.montezuma_policy import seed_distance
+    from hypcli.experiments.stages.montezuma.policy import seed_distance
 
     cells = results["cells"]
     seeds = sorted({c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == "cnn"}
@@ -242,7 +242,7 @@ def figure3_row(results: dict[str, Any] | None) -> Row:
 
 
 def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
-    from hypcli.experiments.plots import run_label
+    from hypcli.experiments.reporting.plots import run_label
 
     finals: dict[str, list[float]] = {}
     where: dict[str, set[tuple[int, int]]] = {}
@@ -290,7 +290,7 @@ def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, f
     """Fraction of its terminations (executions it ended by firing, not by the option timeout)
     that came where `subgoal` truly holds, for the most and the least chosen hypothesis of
     `subgoal` in one agent run (None: it never fired)."""
-    from hypcli.experiments.plots import most_and_least_chosen, own_terminations
+    from hypcli.experiments.reporting.plots import most_and_least_chosen, own_terminations
 
     skills, choices = run["records"]["skills"], np.array(run["records"]["choices"])
     idx = [i for i, name in enumerate(skills) if name.startswith(subgoal + "/")]
@@ -332,7 +332,7 @@ def _label(entry: dict[str, Any]) -> str:
 
 def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[Row]:
     """The selection claim, planted K=3 against perfect, and the cost of hypotheses."""
-    from hypcli.experiments.selection import NEEDED, right_pairs, steps_to
+    from hypcli.experiments.reporting.selection import NEEDED, right_pairs, steps_to
 
     rows = []
     paper = ("Section 6.4: task reward alone leads the controller to the member that fits the "
@@ -404,7 +404,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
                       ) -> tuple[bool, str]:
     """Whether the ensembles' runs chose their most accurate members where the members differ,
     and what the selection measure says either way."""
-    from hypcli.experiments.selection import NEEDED
+    from hypcli.experiments.reporting.selection import NEEDED
 
     entries = [e for e in table if e["method"] in methods]
     if not entries:
@@ -429,7 +429,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
 def gap_sources(runs: list[dict[str, Any]]) -> str:
     """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, and whether
     cnn equals perfect run for run (then the gap is the ensembles' extra policies)."""
-    from hypcli.experiments.plots import run_label
+    from hypcli.experiments.reporting.plots import run_label
 
     final = {(run_label(r), int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
              for r in runs}
@@ -467,9 +467,9 @@ def check_cnn_by_selection(rows: list[Row], runs: list[dict[str, Any]], table: l
 def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict[str, Any] | None,
              policy: dict[str, Any] | None) -> list[tuple[str, str]]:
     """Draw (or copy) the figures into `out`; returns (caption, file name) pairs."""
-    from hypcli.experiments.montezuma_policy import figure4_ladder
-    from hypcli.experiments.plots import make_figures
-    from hypcli.experiments.plots_montezuma import figure2, figure3, figure4
+    from hypcli.experiments.stages.montezuma.policy import figure4_ladder
+    from hypcli.experiments.reporting.plots import make_figures
+    from hypcli.experiments.reporting.plots_montezuma import figure2, figure3, figure4
 
     shown = []
     if classifier is not None:
@@ -501,7 +501,7 @@ def write_report(root: Path, out: Path) -> Path:
     runs = agent_runs(root)
     classifier = pooled_results(root, CLASSIFIER_FORMAT)
     policy = pooled_results(root, POLICY_FORMAT)
-    from hypcli.experiments.selection import selection_table
+    from hypcli.experiments.reporting.selection import selection_table
 
     selection = selection_table(runs)
     rows = [*figure2_rows(classifier), figure3_row(policy), *figure5_rows(runs), figure6_row(runs),

@@ -67,7 +67,7 @@ import yaml
 
 from hypcli.atomic import remove_stale_temps, write_json, write_text
 from hypcli.errors import HypError
-from hypcli.experiments.stages import RATES, STAGE_TYPES, Inputs
+from hypcli.experiments.stages.table import RATES, STAGE_TYPES, Inputs
 from hypcli.progress import console, format_seconds, progress_bar
 from hypcli.runfolder import RunFolder, is_complete
 from hypcli.provenance import jsonable, provenance

@@ -28,7 +28,7 @@ import numpy as np
 
 from hypcli.atomic import write_csv, write_json
 from hypcli.errors import HypError
-from hypcli.experiments.montezuma_classifier import DATASET_SEEDS
+from hypcli.experiments.stages.montezuma.classifier import DATASET_SEEDS
 from hypcli.provenance import provenance
 
 FORMAT = "hypcli.experiments.montezuma_diversity"
@@ -53,7 +53,7 @@ def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
 def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
     """Every finished classifier cell under `folders`, with its setting and where its
     classifier run lies; and the cell folders read."""
-    from hypcli.experiments.montezuma_classifier import read_cells as classifier_cells
+    from hypcli.experiments.stages.montezuma.classifier import read_cells as classifier_cells
 
     cells, sources = [], []
     for folder in folders:
@@ -71,7 +71,7 @@ def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:
 def confirm(cells: list[dict[str, Any]], data: Any) -> None:
     """Score each one-room cell's chosen member on the fresh set (`confirmed`, in place)."""
     from hypcli.classifiers import load_classifier_run
-    from hypcli.experiments.montezuma_classifier import SUBGOAL, member_scores
+    from hypcli.experiments.stages.montezuma.classifier import SUBGOAL, member_scores
 
     truth = data.labels[SUBGOAL] == 1
     for c in cells:
@@ -121,7 +121,7 @@ def write_study(folders: list[Path], out: Path, confirm_set: Path) -> Path:
     """Tabulate the runs under `folders`, confirm them on the fresh set `confirm_set` (a
     `collect-montezuma` confirm dataset), and draw the study into the folder `out`."""
     from hypcli.data.schema import open_dataset
-    from hypcli.experiments.plots_montezuma import diversity_figure
+    from hypcli.experiments.reporting.plots_montezuma import diversity_figure
 
     cells, sources = read_cells(folders)
     fresh = open_dataset(Path(confirm_set))

@@ -54,7 +54,7 @@ from hypcli.atomic import write_csv
 from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
-from hypcli.experiments.montezuma_classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
+from hypcli.experiments.stages.montezuma.classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
                                                      read_experiment)
 from hypcli.options.dqn import DQNConfig
 from hypcli.options.ladder import dqn_updates, ladder_option

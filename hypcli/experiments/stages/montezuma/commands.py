@@ -8,9 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from hypcli.experiments import montezuma_classifier as mzc
-from hypcli.experiments import montezuma_policy as mzp
-from hypcli.experiments.sweep import run_experiment
+from hypcli.experiments.stages.montezuma import classifier as mzc
+from hypcli.experiments.stages.montezuma import policy as mzp
+from hypcli.experiments.sweep.driver import run_experiment
 from hypcli.atomic import write_csv
 from hypcli.runfolder import RunFolder
 
@@ -27,7 +27,7 @@ def run_montezuma_classifier(config: mzc.MontezumaClassifierConfig) -> Path:
     Finished cells are kept and skipped, so an interrupted run continues where it stopped
     and more seeds can be added later. results.csv and Figure 2 are rewritten at the end.
     """
-    from hypcli.experiments.plots_montezuma import figure2
+    from hypcli.experiments.reporting.plots_montezuma import figure2
 
     config = mzc.check_config(config)
 
@@ -51,7 +51,7 @@ def run_montezuma_policy(config: mzp.MontezumaPolicyConfig) -> Path:
     Finished cells are kept and skipped, so an interrupted run continues where it stopped.
     results.csv, terminations.csv and Figures 3 and 4 are rewritten at the end.
     """
-    from hypcli.experiments.plots_montezuma import figure3, figure4
+    from hypcli.experiments.reporting.plots_montezuma import figure3, figure4
 
     config, used = mzp.check_config(config)
 

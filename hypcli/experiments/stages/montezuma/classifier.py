@@ -18,7 +18,8 @@ and shared by every cell. A cell's folder holds its classifier run (classifier/,
 train-classifiers` layout, resume checkpoint removed once scored) and run.json, whose "result"
 holds the scores: the one results format, read by `read_cells`.
 
-`hyp montezuma-classifier` runs the grid of cells in its folder (hypcli.experiments.montezuma):
+`hyp montezuma-classifier` runs the grid of cells in its folder
+(hypcli.experiments.stages.montezuma.commands):
 
     run.json                 format marker, schema version, status, config (the settings), provenance
     data/<name>/data.h5      the three datasets

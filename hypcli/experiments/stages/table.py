@@ -315,7 +315,7 @@ def _build_plot_minigrid(params: dict[str, Any], folder: Path) -> dict[str, Any]
 
 
 def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.plots import make_figures
+    from hypcli.experiments.reporting.plots import make_figures
 
     runs = config["runs"]
     make_figures([Path(r) for r in runs] if isinstance(runs, list) else Path(runs), folder,
@@ -327,7 +327,7 @@ def _run_plot_minigrid(config: dict[str, Any], folder: Path) -> Path:
 
 def _build_collect_montezuma(params: dict[str, Any], folder: Path) -> Any:
     from hypcli.data.collect_montezuma import resolve_rooms
-    from hypcli.experiments.montezuma_classifier import collect_config
+    from hypcli.experiments.stages.montezuma.classifier import collect_config
 
     allowed = {"scale", "dataset", "rooms"}
     unknown = sorted(set(params) - allowed)
@@ -363,7 +363,7 @@ def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
     """One cell's MontezumaClassifierConfig: `params` name one `method`, `seed` and `n_rooms`,
     the datasets (`train`, `eval`, `unlabeled`, kept in `data`) and other settings. Its torch
     threads are its runner's (the sweep gives each cell one; the command its --threads)."""
-    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
+    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
                                                          check_config)
 
     params = dict(params)
@@ -382,7 +382,7 @@ def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
 
 
 def _run_montezuma_classifier(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.montezuma_classifier import MontezumaClassifierConfig, run_cell
+    from hypcli.experiments.stages.montezuma.classifier import MontezumaClassifierConfig, run_cell
 
     return run_cell(_rebuild(MontezumaClassifierConfig, config), folder)
 
@@ -391,7 +391,7 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     """Training on the rooms of the cell's steps (their share of the training collection's
     states) and scoring on the evaluation set."""
     from hypcli.classifiers import resolve_config
-    from hypcli.experiments.montezuma_classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
+    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
                                                          collect_config)
 
     cfg = _rebuild(MontezumaClassifierConfig, config)
@@ -414,7 +414,7 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
 def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
     """One option cell's MontezumaPolicyConfig: `params` name the `classifier` cell (its
     folder), the `ladder` and other settings; torch threads are the runner's."""
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, check_scale
+    from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig, check_scale
 
     params = dict(params)
     classifier, ladder = params.pop("classifier", None), params.pop("ladder", None)
@@ -429,13 +429,13 @@ def _build_montezuma_policy(params: dict[str, Any], folder: Path) -> Any:
 
 
 def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig, run_cell
+    from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig, run_cell
 
     return run_cell(_rebuild(MontezumaPolicyConfig, config), folder)
 
 
 def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
-    from hypcli.experiments.montezuma_policy import MontezumaPolicyConfig
+    from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
 
     scale = _rebuild(MontezumaPolicyConfig, config).resolved_scale()
     return (scale.steps + scale.executions * scale.max_episode_steps) \
@@ -456,7 +456,7 @@ def _build_montezuma_diversity(params: dict[str, Any], folder: Path) -> dict[str
 
 
 def _run_montezuma_diversity(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.montezuma_diversity import write_study
+    from hypcli.experiments.stages.montezuma.diversity import write_study
 
     return write_study([Path(r) for r in config["runs"]], folder, Path(config["confirm"]))
 
@@ -471,7 +471,7 @@ def _build_report(params: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 
 def _run_report(config: dict[str, Any], folder: Path) -> Path:
-    from hypcli.experiments.report import write_report
+    from hypcli.experiments.reporting.report import write_report
 
     return write_report(Path(config["runs"] or folder.parent), folder)
 

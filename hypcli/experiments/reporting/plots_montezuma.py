@@ -36,7 +36,7 @@ def _some(rows: list[dict[str, Any]], figure: str) -> dict[str, Any]:
 
 def figure2(rows: list[dict[str, Any]], out: Path) -> Path:
     """Draw Figure 2 of classifier cells `rows` to the PNG `out` and return its path."""
-    from hypcli.experiments.montezuma_classifier import summarize
+    from hypcli.experiments.stages.montezuma.classifier import summarize
 
     settings = _some(rows, "Figure 2")
     summary = summarize(rows)
@@ -92,7 +92,7 @@ def figure3(rows: list[dict[str, Any]], out: Path) -> Path:
     to the nearest true ladder base against the number of training rooms (mean ± std over the
     seeds with a termination); right, the fraction of executions that terminated at all, which
     says how much each distance stands on."""
-    from hypcli.experiments.montezuma_policy import summarize
+    from hypcli.experiments.stages.montezuma.policy import summarize
 
     settings = _some(rows, "Figure 3")
     summary = summarize(rows)

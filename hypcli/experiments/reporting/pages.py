@@ -132,8 +132,8 @@ def page_data(root: Path, rows: list[Any], figures: list[tuple[str, str]],
               classifier: dict[str, Any] | None, policy: dict[str, Any] | None,
               diversity: list[dict[str, Any]] | None) -> dict[str, Any]:
     """Everything the page shows, as plain JSON values (the page is rendered from this alone)."""
-    from hypcli.experiments.montezuma_classifier import summarize as summarize_classifier
-    from hypcli.experiments.montezuma_policy import summarize as summarize_policy
+    from hypcli.experiments.stages.montezuma.classifier import summarize as summarize_classifier
+    from hypcli.experiments.stages.montezuma.policy import summarize as summarize_policy
 
     agents = agent_rows(runs, Path(root))
     prov = provenance()
@@ -248,7 +248,7 @@ def _claims(data: dict[str, Any]) -> list[str]:
     lines = ["## The paper's claims", ""]
     lines += _table(["claim", "the paper", "our measurement (mean ± standard error)", "verdict"],
                     [[r["claim"], r["paper"], r["measurement"], f"**{r['verdict']}**"] for r in rows])
-    lines += ["Criteria (`hypcli/experiments/report.py`):", ""]
+    lines += ["Criteria (`hypcli/experiments/reporting/report.py`):", ""]
     lines += [f"- {r['claim']}: {r['criterion']}" for r in rows]
     lines += ["", "Figure 5's measure is the final mean reward (last 10% of episodes) of each run; "
               "Figure 6's is the fraction of a hypothesis's terminations (executions it ended "
@@ -288,7 +288,7 @@ def _agents(data: dict[str, Any]) -> list[str]:
 
 
 def _method_order(method: str) -> tuple[int, str]:
-    from hypcli.experiments.plots import METHOD_ORDER
+    from hypcli.experiments.reporting.plots import METHOD_ORDER
 
     return (METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER), method)
 
