@@ -539,7 +539,10 @@ def sweep_cmd(
     import yaml
     from rich.table import Table
 
-    from hypcli.experiments.sweep.driver import is_done, load_spec, plan, rate_assumptions, run_sweep
+    from hypcli.experiments.sweep.driver import rate_assumptions, run_sweep
+    from hypcli.experiments.sweep.execute import is_done
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import load_spec
     from hypcli.progress import format_seconds
     from hypcli.runfolder import check_output
 

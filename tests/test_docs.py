@@ -115,7 +115,7 @@ def test_readme_is_a_short_front_door() -> None:
 def test_every_hyp_line_in_the_readme_parses(monkeypatch, capsys) -> None:
     from cli_in_process import hyp
 
-    from hypcli.experiments.sweep.driver import spec_names
+    from hypcli.experiments.sweep.spec import spec_names
 
     commands = _code_lines(README.read_text())
     assert len(commands) >= 8, commands
@@ -131,7 +131,7 @@ def test_every_hyp_line_in_the_readme_parses(monkeypatch, capsys) -> None:
 
 
 def test_every_spec_and_doc_the_readme_names_exists() -> None:
-    from hypcli.experiments.sweep.driver import spec_names
+    from hypcli.experiments.sweep.spec import spec_names
 
     text = README.read_text()
     for name in re.findall(r"`((?:doormultikey|montezuma)-[a-z0-9-]+)`", text):

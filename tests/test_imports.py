@@ -19,11 +19,10 @@ COMMANDS = {"hypcli.__main__", "hypcli.cli", "hypcli.classifiers.commands", "hyp
 """Command modules: each is the entry of `hyp` commands and holds nothing another stage builds on
 (`hypcli.options.train` is the train-options stage; the options themselves live beside it)."""
 
-RUNNERS = {"hypcli.__main__", "hypcli.cli", "hypcli.experiments.stages.table",
-           "hypcli.experiments.stages.montezuma.commands"}
-"""The modules that run commands, and so may import command modules: the command line, the
-sweep's table of stage types, and the Montezuma commands, which run their cells through the
-sweep's engine."""
+RUNNERS = {"hypcli.__main__", "hypcli.cli", "hypcli.experiments.stages.table"}
+"""The modules that run commands, and so may import command modules: the command line and the
+sweep's table of stage types. (The Montezuma commands run their cells through the sweep's
+engine, `hypcli.experiments.sweep.experiment`, which is no command.)"""
 
 
 def module_name(path: Path) -> str:

@@ -18,9 +18,10 @@ import pytest
 from hypcli.errors import HypError
 from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.experiments.stages.montezuma.commands import run_montezuma_classifier
-from hypcli.experiments.stages.montezuma.classifier import (SCALES, MontezumaClassifierConfig, _classifier_config,
-                                                     check_config, grid_stages, member_scores,
-                                                     open_data, read_cells, training_data)
+from hypcli.experiments.stages.montezuma.classifier import (SCALES, MontezumaClassifierConfig,
+                                                            _classifier_config, check_config,
+                                                            grid_stages, member_scores, open_data,
+                                                            read_cells, training_data)
 
 TINY = dict(scale="demo", seeds=(0,), rooms=(1, 0), epochs=1, members=2, show_progress=False)
 
@@ -166,7 +167,8 @@ def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None
 def test_room_steps_and_counts_give_the_cells() -> None:
     config = check_config(MontezumaClassifierConfig(rooms=(1, (2, 6), [0, 4, 10]), room_counts=(3, 1),
                                                     seeds=(0,), methods=("dbat", "cnn")))
-    from hypcli.experiments.sweep.driver import parse_spec, plan
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import parse_spec
     import yaml
 
     spec = parse_spec(yaml.safe_dump({"stages": grid_stages(config)}), "test", Path("/tmp/unused"))

@@ -15,7 +15,7 @@ import pytest
 from hypcli.data.schema import open_dataset
 from hypcli.errors import HypError
 from hypcli.experiments.stages.montezuma.diversity import (CONFIRM_SEED, best_advantage, confirm,
-                                                    diversity_table, read_cells, write_study)
+                                                           diversity_table, read_cells, write_study)
 
 # best-member balanced accuracy per (method, seed) at step count 1, and at 7 for cnn
 VALUES = {("cnn", 0): 0.50, ("cnn", 1): 0.52, ("cnn", 2): 0.54,

@@ -19,8 +19,9 @@ from hypcli.errors import HypError
 from hypcli.experiments.stages.montezuma import policy as montezuma_policy
 from hypcli.experiments.stages.montezuma.commands import run_montezuma_policy
 from hypcli.experiments.stages.montezuma.classifier import read_cells
-from hypcli.experiments.stages.montezuma.policy import (OPTION_FORMAT, SCALES, MontezumaPolicyConfig,
-                                                 PolicyScale, summarize)
+from hypcli.experiments.stages.montezuma.policy import (OPTION_FORMAT, SCALES,
+                                                        MontezumaPolicyConfig, PolicyScale,
+                                                        summarize)
 
 # 80 DQN steps (updates from step 32), 3 executions of at most 12 steps, two ladders:
 # room 1's left ladder and 14 -> 22 (room 22 is never trained on: Figure 4's room).

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from hypcli.envs.doormultikey import make_layout
-from hypcli.experiments.reporting.selection import (balanced_accuracy, k_figure, right_pairs, run_selection,
-                                          selection_figure, stays_most_from, steps_to)
+from hypcli.experiments.reporting.selection import (balanced_accuracy, k_figure, right_pairs,
+                                                    run_selection, selection_figure,
+                                                    stays_most_from, steps_to)
 
 
 def test_balanced_accuracy_is_the_mean_of_the_two_recalls():
@@ -90,7 +91,8 @@ def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):
 
 
 def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
-    from hypcli.experiments.sweep.driver import load_spec, plan
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import load_spec
 
     def agents(name: str) -> list[dict]:
         return [c.config for c in plan(load_spec(name, runs=tmp_path)) if c.stage.type == "run-agent"]

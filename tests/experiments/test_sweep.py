@@ -18,7 +18,10 @@ import torch
 
 ray = pytest.importorskip("ray")
 
-from hypcli.experiments.sweep.driver import load_spec, marker, parse_spec, plan, run_sweep  # noqa: E402
+from hypcli.experiments.sweep.driver import run_sweep  # noqa: E402
+from hypcli.experiments.sweep.execute import marker  # noqa: E402
+from hypcli.experiments.sweep.plan import plan  # noqa: E402
+from hypcli.experiments.sweep.spec import load_spec, parse_spec  # noqa: E402
 from hypcli.provenance import jsonable  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -184,7 +187,7 @@ def test_a_setting_at_its_neutral_value_leaves_the_digest_as_before_it_existed(t
     from dataclasses import fields
 
     from hypcli.agent import AgentConfig
-    from hypcli.experiments.sweep.driver import digest
+    from hypcli.experiments.sweep.plan import digest
     from hypcli.options import DQNConfig
     from hypcli.provenance import NEUTRAL
 
@@ -228,7 +231,7 @@ def test_bad_specs_are_one_line_and_exit_2(tmp_path, edit, message) -> None:
 
 
 def test_every_packaged_spec_plans(tmp_path) -> None:
-    from hypcli.experiments.sweep.driver import spec_names
+    from hypcli.experiments.sweep.spec import spec_names
 
     names = spec_names()
     assert {"doormultikey-demo", "doormultikey-small", "doormultikey-paper", "montezuma-fig2-demo",
@@ -256,7 +259,7 @@ def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch
     records of a cell that was never interrupted."""
     from hypcli.agent import hierarchical
     from hypcli.experiments.stages.table import STAGE_TYPES
-    from hypcli.experiments.sweep.driver import execute_cell
+    from hypcli.experiments.sweep.execute import execute_cell
 
     stage = STAGE_TYPES["run-agent"]
     params = {"method": "perfect", "task_seed": 3, "grid_size": 6, "steps": 1200, "timeout": 10,
@@ -296,7 +299,7 @@ def test_a_cell_never_replaces_a_run_the_sweep_did_not_start(tmp_path) -> None:
     """A complete run made by hand at a cell's folder is refused and left byte for byte; a
     folder the sweep itself started for the cell is cleared and redone."""
     from hypcli.errors import HypError
-    from hypcli.experiments.sweep.driver import execute_cell
+    from hypcli.experiments.sweep.execute import execute_cell
 
     runs = tmp_path / "runs"
     [cell] = [c for c in plan(load_spec(str(_spec_file(tmp_path, runs)))) if c.id == "data/s0"]

@@ -215,7 +215,8 @@ def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedK
     """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists, and its
     selection panel (with selection.json) where such runs have what selection is scored by;
     the K figure when planted runs exist. `root` is a folder of agent runs, or a list of them."""
-    from hypcli.experiments.reporting.selection import k_figure, selection_figure, selection_table, write_selection
+    from hypcli.experiments.reporting.selection import (k_figure, selection_figure, selection_table,
+                                                        write_selection)
 
     check_names(subgoal, method)
     runs = [run for folder in (root if isinstance(root, list) else [root])

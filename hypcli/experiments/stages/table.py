@@ -363,8 +363,9 @@ def _build_montezuma_classifier(params: dict[str, Any], folder: Path) -> Any:
     """One cell's MontezumaClassifierConfig: `params` name one `method`, `seed` and `n_rooms`,
     the datasets (`train`, `eval`, `unlabeled`, kept in `data`) and other settings. Its torch
     threads are its runner's (the sweep gives each cell one; the command its --threads)."""
-    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
-                                                         check_config)
+    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS,
+                                                                MontezumaClassifierConfig,
+                                                                check_config)
 
     params = dict(params)
     cell = {"methods": (params.pop("method", "divdis"),), "seeds": (params.pop("seed", 0),),
@@ -391,8 +392,9 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     """Training on the rooms of the cell's steps (their share of the training collection's
     states) and scoring on the evaluation set."""
     from hypcli.classifiers import resolve_config
-    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS, MontezumaClassifierConfig,
-                                                         collect_config)
+    from hypcli.experiments.stages.montezuma.classifier import (UNLABELED_METHODS,
+                                                                MontezumaClassifierConfig,
+                                                                collect_config)
 
     cfg = _rebuild(MontezumaClassifierConfig, config)
     scale = cfg.resolved_scale()

@@ -10,7 +10,7 @@ from typing import Any
 
 from hypcli.experiments.stages.montezuma import classifier as mzc
 from hypcli.experiments.stages.montezuma import policy as mzp
-from hypcli.experiments.sweep.driver import run_experiment
+from hypcli.experiments.sweep.experiment import run_experiment
 from hypcli.atomic import write_csv
 from hypcli.runfolder import RunFolder
 

@@ -55,7 +55,7 @@ from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
 from hypcli.experiments.stages.montezuma.classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
-                                                     read_experiment)
+                                                            read_experiment)
 from hypcli.options.dqn import DQNConfig
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import Execution, Option
