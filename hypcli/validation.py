@@ -101,8 +101,12 @@ def bounds(cls: type, name: str) -> Range | None:
 
 
 def _strip_optional(kind: Any) -> Any:
+    """`X | None` -> X; a union of several kinds (`int | tuple[int, ...]`) stays as it is, no
+    number field, for its config to check."""
     if typing.get_origin(kind) in (typing.Union, types.UnionType):
-        kind = next(a for a in typing.get_args(kind) if a is not type(None))
+        kinds = [a for a in typing.get_args(kind) if a is not type(None)]
+        if len(kinds) == 1:
+            return kinds[0]
     return kind
 
 

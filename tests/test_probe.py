@@ -344,6 +344,11 @@ def test_model_with_non_finite_weights_is_refused(probe: dict[str, Path], tmp_pa
         load_classifier_run(run)
 
 
+MZC_CELL = {"train": "{tmp}/train.h5", "eval": "{tmp}/eval.h5", "method": "cnn"}
+"""A Montezuma classifier cell's datasets (the settings are refused before they are read)."""
+MZP_CELL = {"classifier": "{tmp}/classifier-cell", "ladder": 0}
+"""A Montezuma option cell's classifier cell and ladder (likewise never read)."""
+
 BAD_SETTINGS = [
     # (CLI arguments, or None where no option stands for the setting; a spec stage, or None
     # where no stage type runs the command; the line)
@@ -396,6 +401,34 @@ BAD_SETTINGS = [
      "random_placements must be an integer >= 0, not -1"),
     (["collect", "montezuma", "--out", "{tmp}/x.h5", "--offset", "-2"],
      None, "offset must be an integer >= 0, not -2"),
+    (["montezuma-classifier", "--out", "{tmp}/m", "--epochs", "0"],
+     {"type": "montezuma-classifier", "params": {**MZC_CELL, "epochs": 0}},
+     "epochs must be an integer >= 1, not 0"),
+    (["montezuma-classifier", "--out", "{tmp}/m", "--members", "0"],
+     {"type": "montezuma-classifier", "params": {**MZC_CELL, "members": 0}},
+     "members must be an integer >= 1, not 0"),
+    (["montezuma-classifier", "--out", "{tmp}/m", "--diversity-weight", "nan"],
+     {"type": "montezuma-classifier", "params": {**MZC_CELL, "diversity_weight": float("nan")}},
+     "diversity_weight must be a finite number >= 0, not nan"),
+    (["montezuma-classifier", "--out", "{tmp}/m", "--marginal-weight", "-1"],
+     {"type": "montezuma-classifier", "params": {**MZC_CELL, "marginal_weight": -1}},
+     "marginal_weight must be a finite number >= 0, not -1.0"),
+    (None, {"type": "montezuma-classifier", "params": {**MZC_CELL, "seed": -1}},
+     "seeds must be an integer in [0, 2147483647], not -1"),
+    (["montezuma-classifier", "--out", "{tmp}/m", "--threads", "0"], None,
+     "threads must be an integer >= 1, not 0"),
+    (["montezuma-policy", "--out", "{tmp}/p", "--steps", "0"],
+     {"type": "montezuma-policy", "params": {**MZP_CELL, "steps": 0}},
+     "steps must be an integer >= 1, not 0"),
+    (["montezuma-policy", "--out", "{tmp}/p", "--executions", "0"],
+     {"type": "montezuma-policy", "params": {**MZP_CELL, "executions": 0}},
+     "executions must be an integer >= 1, not 0"),
+    (None, {"type": "montezuma-policy", "params": {**MZP_CELL, "max_episode_steps": 0}},
+     "max_episode_steps must be an integer >= 1, not 0"),
+    (None, {"type": "montezuma-policy", "params": {**MZP_CELL, "ladder": 99}},
+     "unknown ladder 99 (ladders are 0-11, see hypcli.envs.ladders.LADDERS)"),
+    (["montezuma-policy", "--out", "{tmp}/p", "--threads", "0"], None,
+     "threads must be an integer >= 1, not 0"),
 ]
 
 

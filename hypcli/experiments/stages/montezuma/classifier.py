@@ -47,6 +47,7 @@ from hypcli.envs.montezuma import NUM_ROOMS, check_room
 from hypcli.errors import HypError, known
 from hypcli.provenance import find_records, jsonable
 from hypcli.runfolder import COMPLETE, RECORD, RunFolder
+from hypcli.validation import Count, NonNegative, Seed, check
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
 EXPERIMENT_VERSION = 4
@@ -129,7 +130,7 @@ class MontezumaClassifierConfig:
     """Run folder (resumed if it exists)."""
     scale: str = "demo"
     """demo (~10 min on 2 CPU cores), study (the diversity study's) or paper."""
-    seeds: tuple[int, ...] = (0, 1, 2)
+    seeds: tuple[Seed, ...] = (0, 1, 2)
     """Classifier seeds."""
     methods: tuple[str, ...] = DEFAULT_METHODS
     """Methods, a subset of cnn, standard, divdis and dbat."""
@@ -138,17 +139,17 @@ class MontezumaClassifierConfig:
     joins the rooms of one step: 1,2+6,0+4+10)."""
     room_counts: tuple[int, ...] | None = None
     """Train only after these numbers of steps, e.g. 1,7."""
-    epochs: int | None = None
+    epochs: Count | None = None
     """Fixed epochs per cell, overriding the scale's."""
     arch: str | None = None
     """Network, overriding the scale's (see hypcli/classifiers/model.py ARCHS)."""
-    members: int | None = None
+    members: Count | None = None
     """Members per ensemble, overriding the preset's 6."""
-    diversity_weight: float | None = None
+    diversity_weight: NonNegative | None = None
     """Weight of the DivDis (or D-BAT) diversity term, overriding the preset's 3e-4."""
-    marginal_weight: float | None = None
+    marginal_weight: NonNegative | None = None
     """Weight of DivDis's marginal regulariser, overriding the preset's 0."""
-    threads: int = 1
+    threads: Count = 1
     """torch threads."""
     force: bool = False
     """Discard the run in the folder and start over."""
@@ -156,6 +157,44 @@ class MontezumaClassifierConfig:
     """Show progress bars."""
     data: dict[str, str] | None = None
     """One cell's datasets by name (train, eval, unlabeled); the command and the sweep set it."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every setting: a bad one raises a one-line HypError naming it, whichever way
+        the config was made (the CLI, a sweep cell's YAML, a Python caller)."""
+        check(self)
+        self.resolved_scale()
+        steps = tuple(tuple(check_room(r) for r in step) for step in self.room_steps())
+        if not steps or not all(steps):
+            raise HypError("no rooms given" if not steps else "a room step names no room")
+        rooms = tuple(r for step in steps for r in step)
+        for room in rooms:
+            if room not in LADDER_ROOMS:
+                raise HypError(f"room {room} has no ladder, so it cannot give labeled "
+                               f"ClimbDownLadder data (ladder rooms: "
+                               f"{', '.join(map(str, LADDER_ROOMS))})")
+        if len(set(rooms)) != len(rooms):
+            raise HypError(f"room order {','.join(map(str, rooms))} names a room twice")
+        if not set(steps[0]) & set(BASE_ROOMS):
+            raise HypError(f"the first step ({'+'.join(map(str, steps[0]))}) has no ladder base, "
+                           f"so it gives no positives; start with one of "
+                           f"{', '.join(map(str, BASE_ROOMS))}")
+        counts = self.counts()
+        if any(not 1 <= n <= len(steps) for n in counts) or len(set(counts)) != len(counts):
+            raise HypError(f"room counts {','.join(map(str, counts))}: give distinct step counts "
+                           f"from 1 to {len(steps)}")
+        if not self.methods:
+            raise HypError("no methods given")
+        for method in self.methods:
+            if method not in EXPERIMENT_METHODS:
+                raise HypError(f"unknown method '{method}' for this experiment "
+                               f"(known: {', '.join(EXPERIMENT_METHODS)})")
+        if not self.seeds:
+            raise HypError("no seeds given")
+        if self.members == 1 and set(self.methods) - {"cnn"}:
+            raise HypError("ensembles need at least 2 members")
 
     def room_steps(self) -> tuple[tuple[int, ...], ...]:
         """`rooms` as one tuple of rooms per step."""
@@ -173,47 +212,11 @@ class MontezumaClassifierConfig:
 
 
 def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig:
-    """Validate every field; bad input raises a one-line HypError."""
-    config.resolved_scale()
-    steps = tuple(tuple(check_room(r) for r in step) for step in config.room_steps())
-    if not steps or not all(steps):
-        raise HypError("no rooms given" if not steps else "a room step names no room")
-    rooms = tuple(r for step in steps for r in step)
-    for room in rooms:
-        if room not in LADDER_ROOMS:
-            raise HypError(f"room {room} has no ladder, so it cannot give labeled ClimbDownLadder "
-                           f"data (ladder rooms: {', '.join(map(str, LADDER_ROOMS))})")
-    if len(set(rooms)) != len(rooms):
-        raise HypError(f"room order {','.join(map(str, rooms))} names a room twice")
-    if not set(steps[0]) & set(BASE_ROOMS):
-        raise HypError(f"the first step ({'+'.join(map(str, steps[0]))}) has no ladder base, so it "
-                       f"gives no positives; start with one of {', '.join(map(str, BASE_ROOMS))}")
-    counts = config.counts()
-    if any(not isinstance(n, int) or not 1 <= n <= len(steps) for n in counts) \
-            or len(set(counts)) != len(counts):
-        raise HypError(f"room counts {','.join(map(str, counts))}: give distinct step counts "
-                       f"from 1 to {len(steps)}")
-    for name in ("diversity_weight", "marginal_weight"):
-        value = getattr(config, name)
-        if value is not None and (not isinstance(value, (int, float)) or not math.isfinite(value)
-                                  or value < 0):
-            raise HypError(f"{name} must be a finite number >= 0, not {value!r}")
-    if not config.methods:
-        raise HypError("no methods given")
-    for method in config.methods:
-        if method not in EXPERIMENT_METHODS:
-            raise HypError(f"unknown method '{method}' for this experiment "
-                           f"(known: {', '.join(EXPERIMENT_METHODS)})")
-    if not config.seeds or any(not isinstance(s, int) or s < 0 for s in config.seeds):
-        raise HypError("seeds must be non-negative integers")
-    for name in ("epochs", "members"):
-        value = getattr(config, name)
-        if value is not None and (not isinstance(value, int) or value < 1):
-            raise HypError(f"{name} must be a positive integer, not {value!r}")
-    if config.members == 1 and set(config.methods) - {"cnn"}:
-        raise HypError("ensembles need at least 2 members")
-    if config.threads < 1:
-        raise HypError("threads must be a positive integer")
+    """Check the config (again: a field may have been set since it was made) and put it in its
+    one form: rooms one room or a group per step, room counts sorted, seeds distinct, methods
+    in the experiment's order."""
+    config.validate()
+    steps, counts = config.room_steps(), config.counts()
     config.rooms = tuple(step[0] if len(step) == 1 else step for step in steps)
     config.room_counts = tuple(sorted(counts)) if config.room_counts else None
     config.seeds = tuple(dict.fromkeys(config.seeds))

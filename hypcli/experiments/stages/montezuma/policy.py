@@ -62,6 +62,7 @@ from hypcli.options.option import Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
+from hypcli.validation import Count, Seed, check
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
 EXPERIMENT_VERSION = 3
@@ -131,28 +132,52 @@ class MontezumaPolicyConfig:
     """Run folder (resumed if it exists)."""
     scale: str = "demo"
     """demo (~10 min on 2 CPU cores), study (Figure 3 over the study classifiers) or paper."""
-    seeds: tuple[int, ...] | None = None
+    seeds: tuple[Seed, ...] | None = None
     """Classifier seeds; none given: the scale's, else every seed of the classifier experiment."""
     methods: tuple[str, ...] | None = None
     """Methods, a subset of cnn, standard and divdis."""
-    steps: int | None = None
+    steps: Count | None = None
     """DQN steps per option, overriding the scale's."""
-    executions: int | None = None
+    executions: Count | None = None
     """Executions per option, overriding the scale's."""
-    room_counts: tuple[int, ...] | None = None
+    room_counts: tuple[Count, ...] | None = None
     """Room step counts whose classifiers become options, overriding the scale's."""
     ladders: tuple[int, ...] | None = None
     """Ladder tops the options start from (indices into LADDERS), overriding the scale's."""
-    max_episode_steps: int | None = None
+    max_episode_steps: Count | None = None
     """Step limit of one execution, overriding the scale's."""
     figure4_ladder: int | None = None
     """The ladder Figure 4 shows (default: the first)."""
-    threads: int = 1
+    threads: Count = 1
     """torch threads."""
     force: bool = False
     """Discard the run in the folder and start over."""
     show_progress: bool = True
     """Show progress bars."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every setting that needs no classifier experiment: a bad one raises a one-line
+        HypError naming it, whichever way the config was made."""
+        check(self)
+        ladders = self.scale_ladders()
+        for i in ladders:
+            if not 0 <= i < len(LADDERS):
+                raise HypError(f"unknown ladder {i} (ladders are 0-{len(LADDERS) - 1}, "
+                               f"see hypcli.envs.ladders.LADDERS)")
+        if self.figure4_ladder is not None and self.figure4_ladder not in ladders:
+            raise HypError(f"figure 4 ladder {self.figure4_ladder} is not one of this run's "
+                           f"ladders ({', '.join(map(str, ladders))})")
+        for m in self.methods or ():
+            if m not in METHODS:
+                raise HypError(f"unknown method '{m}' (known: {', '.join(METHODS)})")
+
+    def scale_ladders(self) -> tuple[int, ...]:
+        """The ladder tops the options start from: the scale's (with its override), else all."""
+        ladders = self.resolved_scale().ladders
+        return tuple(ladders) if ladders is not None else tuple(range(len(LADDERS)))
 
     def resolved_scale(self) -> PolicyScale:
         scale = known(SCALES, self.scale, "scale")
@@ -170,22 +195,10 @@ class MontezumaPolicyConfig:
 # -- the grid: an option from each ladder top per finished classifier cell -------------------
 
 def check_scale(config: MontezumaPolicyConfig) -> PolicyScale:
-    """The config's scale with its overrides, checked; bad values raise a one-line HypError."""
-    scale = config.resolved_scale()
-    for name in ("steps", "executions", "max_episode_steps"):
-        if getattr(scale, name) < 1:
-            raise HypError(f"{name} must be a positive integer, not {getattr(scale, name)}")
-    if config.threads < 1:
-        raise HypError("threads must be a positive integer")
-    ladders = scale.ladders if scale.ladders is not None else tuple(range(len(LADDERS)))
-    for i in ladders:
-        if not isinstance(i, int) or not 0 <= i < len(LADDERS):
-            raise HypError(f"unknown ladder {i} (ladders are 0-{len(LADDERS) - 1}, "
-                           f"see hypcli.envs.ladders.LADDERS)")
-    if config.figure4_ladder is not None and config.figure4_ladder not in ladders:
-        raise HypError(f"figure 4 ladder {config.figure4_ladder} is not one of this run's ladders "
-                       f"({', '.join(map(str, ladders))})")
-    return replace(scale, ladders=tuple(ladders))
+    """The config's scale with its overrides and its ladders filled in, checked again (a field
+    may have been set since the config was made); bad values raise a one-line HypError."""
+    config.validate()
+    return replace(config.resolved_scale(), ladders=config.scale_ladders())
 
 
 def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, list[dict[str, Any]]]:
@@ -198,9 +211,6 @@ def check_config(config: MontezumaPolicyConfig) -> tuple[MontezumaPolicyConfig, 
     rows = read_experiment(config.classifiers)
     have = {(r["method"], r["seed"], r["n_rooms"]): r for r in rows}
     methods = config.methods or tuple(m for m in METHODS if any(k[0] == m for k in have))
-    for m in methods:
-        if m not in METHODS:
-            raise HypError(f"unknown method '{m}' (known: {', '.join(METHODS)})")
     seeds = config.seeds if config.seeds is not None else \
         scale.seeds if scale.seeds is not None else tuple(sorted({k[1] for k in have}))
     counts = scale.room_counts or tuple(sorted({k[2] for k in have}))
