@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -11,6 +11,7 @@ import yaml
 
 from hypcli.classifiers.model import ARCHS
 from hypcli.errors import HypError
+from hypcli.provenance import NEUTRAL
 from hypcli.settings import build, given
 from hypcli.validation import Count, NonNegative, Positive, Seed, check, one_of
 
@@ -58,6 +59,10 @@ class ClassifierConfig:
     """balanced (positives and negatives weigh the same) or none."""
     threads: Count | None = None
     """torch threads; None leaves torch's."""
+    patch_lookup: bool = field(default=False, metadata={NEUTRAL: False})
+    """Train the first layer as a lookup of the data's distinct patches
+    (`hypcli.classifiers.patches`): the same network and gradients, float rounding aside;
+    about 3x faster on DoorMultiKey frames with the minigrid network."""
     preset: str = ""
     """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
 

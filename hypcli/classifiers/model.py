@@ -23,11 +23,15 @@ from __future__ import annotations
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+if TYPE_CHECKING:
+    from hypcli.classifiers.patches import PatchBatch
 
 NUM_CLASSES = 2
 
@@ -206,10 +210,49 @@ class EnsembleCNN(nn.Module):
             x = x[..., arch.crop:x.shape[-2] - arch.crop, arch.crop:x.shape[-1] - arch.crop]
         # oneDNN's CPU convolutions, grouped ones above all, run faster on NHWC tensors
         x = x.contiguous(memory_format=torch.channels_last)
+        return self._layers_from(0, x, shared_input=not per_member)
+
+    def forward_patches(self, patches: torch.Tensor, batch: PatchBatch) -> torch.Tensor:
+        """Logits (N, M, 2) of a batch given in patch terms (`hypcli.classifiers.patches`):
+        `patches` (U, C * k * k) in [0, 1], and the batch's patch counts and pool windows.
+        The first stage runs on the distinct patches and windows; the layers after it as in
+        `forward`, whose function this is, up to float rounding."""
+        arch, m = self.arch, self.members
+        weight, bias = self.conv_weights[0], self.conv_biases[0]
+        z = torch.addmm(bias.reshape(-1), patches, weight.reshape(m * weight.shape[1], -1).t())
+        if arch.batchnorm:
+            scale, shift, running_mean, running_var = (t.reshape(-1) for t in self._bn(0))
+            if self.training:
+                counts = batch.counts.to(z.dtype)
+                total = counts.sum()
+                mean = counts @ z / total
+                var = counts @ (z - mean).square() / total
+                with torch.no_grad():  # what F.batch_norm keeps: the unbiased variance
+                    running_mean.mul_(0.9).add_(mean.detach(), alpha=0.1)
+                    running_var.mul_(0.9).add_(var.detach() * (total / (total - 1)), alpha=0.1)
+            else:
+                mean, var = running_mean, running_var
+            # relu(a * x + b) is monotone in x: pool x where a >= 0, -x where a < 0, then apply
+            sign = torch.where(scale.detach() < 0, -1.0, 1.0)
+            pooled = (z * sign)[batch.windows].max(1).values
+            y = F.relu((pooled - mean * sign) * (scale * sign * torch.rsqrt(var + 1e-5)) + shift)
+        else:
+            y = F.relu(z[batch.windows].max(1).values)
+        n, h, w = batch.shape
+        x = y[batch.where.view(-1)].view(n, h, w, -1).permute(0, 3, 1, 2)  # NHWC memory
+        return self._layers_from(1, x, shared_input=False)
+
+    def _layers_from(self, first: int, x: torch.Tensor, shared_input: bool) -> torch.Tensor:
+        """The network from convolution `first` on (its input `x`) to the logits (N, M, 2);
+        with `shared_input`, the first convolution's input is one frame for all members."""
+        m, arch = self.members, self.arch
+        n = x.shape[0]
         for i, ((_, _, stride), weight, bias) in enumerate(zip(arch.convs, self.conv_weights,
                                                                self.conv_biases)):
+            if i < first:
+                continue
             flat_w = weight.reshape(m * weight.shape[1], *weight.shape[2:])
-            groups = 1 if (i == 0 and not per_member) else m
+            groups = 1 if (i == 0 and shared_input) else m
             x = F.conv2d(x, flat_w, bias.reshape(-1), stride=stride, groups=groups)
             if arch.batchnorm:  # channels are member-major, so one call normalises every member
                 scale, shift, mean, var = self._bn(i)

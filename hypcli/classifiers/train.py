@@ -41,6 +41,7 @@ from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.losses import (balanced_class_weights, dbat_disagreement, divdis_marginal_kl,
                                        divdis_mutual_information, weighted_cross_entropy)
 from hypcli.classifiers.model import EnsembleCNN, member_seed
+from hypcli.classifiers.patches import PatchIndex
 from hypcli.classifiers.run import (CHECKPOINT_FILE, CHECKPOINT_FORMAT, CONFIG_FILE, DATA_FILE,
                                     METRICS_FILE, MODEL_FILE, MODEL_FORMAT, PROVENANCE_FILE,
                                     RUN_FORMAT, RUN_SCHEMA_VERSION, RUN_WHAT, ClassifierRun,
@@ -217,6 +218,14 @@ class Trainer:
         known = data.labels >= 0
         positive = ((data.labels == 1) & known).sum(0) / np.maximum(known.sum(0), 1)
         self.label_prior = torch.from_numpy(np.stack([1 - positive, positive], -1).astype(np.float32))
+        self.patches: PatchIndex | None = None
+        if config.patch_lookup:
+            arrays = [data.observations] if self.unlabeled is None else [data.observations, data.unlabeled]
+            try:
+                self.patches = PatchIndex.build(arrays, self.model.arch)
+            except ValueError as exc:
+                raise HypError(f"patch_lookup: {exc}; train without it") from None
+            self.patch_floats = self.patches.float_patches()
         self.phases = self.k if config.method == "dbat" else 1
         self.steps_per_epoch = -(-len(self.obs) // config.batch_size)
         # progress: which phase, how many epochs of it are done, the trainee of a dbat phase
@@ -324,15 +333,16 @@ class Trainer:
         start = time.perf_counter()
         for step in range(self.steps_per_epoch):
             idx = torch.from_numpy(order[step * cfg.batch_size:(step + 1) * cfg.batch_size])
-            x, y = self.obs[idx], self.labels[idx][:, member_subgoal]
-            n = len(x)
-            if use_unlabeled:
-                assert uorder is not None and self.unlabeled is not None
-                u = self.unlabeled[torch.from_numpy(uorder[step])]
-                out = self.trainee(torch.cat([x, u]))
-                logits, ulogits = out[:n], out[n:]
+            y, n = self.labels[idx][:, member_subgoal], len(idx)
+            uidx = torch.from_numpy(uorder[step]) if use_unlabeled and uorder is not None else None
+            if self.patches is not None:
+                out = self.trainee.forward_patches(self.patch_floats, self.patches.batch([idx, uidx]))
+            elif uidx is not None:
+                assert self.unlabeled is not None
+                out = self.trainee(torch.cat([self.obs[idx], self.unlabeled[uidx]]))
             else:
-                logits, ulogits = self.trainee(x), None
+                out = self.trainee(self.obs[idx])
+            logits, ulogits = out[:n], (out[n:] if uidx is not None else None)
             ce = weighted_cross_entropy(logits, y, member_weights).view(S, k_train).mean(1)
             div, reg = torch.zeros(S), torch.zeros(S)
             if ulogits is not None and cfg.method == "divdis":
@@ -341,8 +351,9 @@ class Trainer:
                 if cfg.marginal_weight:
                     reg = divdis_marginal_kl(probs, self.label_prior)
             elif ulogits is not None and previous is not None:
+                assert self.unlabeled is not None
                 with torch.no_grad():
-                    old = previous(u).softmax(-1)[..., 1].view(len(u), S, self.phase)
+                    old = previous(self.unlabeled[uidx]).softmax(-1)[..., 1].view(len(ulogits), S, self.phase)
                 div = dbat_disagreement(ulogits.softmax(-1)[..., 1], old)
             loss = ce.sum() + cfg.diversity_weight * div.sum() + cfg.marginal_weight * reg.sum()
             value = loss.item()
