@@ -21,7 +21,7 @@ agree). Frames stay uint8 until `forward`, which divides by 255.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -214,33 +214,59 @@ class EnsembleCNN(nn.Module):
 
     def forward_patches(self, patches: torch.Tensor, batch: PatchBatch) -> torch.Tensor:
         """Logits (N, M, 2) of a batch given in patch terms (`hypcli.classifiers.patches`):
-        `patches` (U, C * k * k) in [0, 1], and the batch's patch counts and pool windows.
-        The first stage runs on the distinct patches and windows; the layers after it as in
-        `forward`, whose function this is, up to float rounding."""
-        arch, m = self.arch, self.members
+        `patches` (U, C * k * k) in [0, 1], and the batch's patch counts and windows. The
+        first stage (and the second, where the batch has its windows) runs on distinct
+        patches and windows; the layers after them as in `forward`, whose function this is,
+        up to float rounding."""
+        m = self.members
         weight, bias = self.conv_weights[0], self.conv_biases[0]
         z = torch.addmm(bias.reshape(-1), patches, weight.reshape(m * weight.shape[1], -1).t())
-        if arch.batchnorm:
-            scale, shift, running_mean, running_var = (t.reshape(-1) for t in self._bn(0))
-            if self.training:
-                counts = batch.counts.to(z.dtype)
-                total = counts.sum()
-                mean = counts @ z / total
-                var = counts @ (z - mean).square() / total
-                with torch.no_grad():  # what F.batch_norm keeps: the unbiased variance
-                    running_mean.mul_(0.9).add_(mean.detach(), alpha=0.1)
-                    running_var.mul_(0.9).add_(var.detach() * (total / (total - 1)), alpha=0.1)
-            else:
-                mean, var = running_mean, running_var
-            # relu(a * x + b) is monotone in x: pool x where a >= 0, -x where a < 0, then apply
-            sign = torch.where(scale.detach() < 0, -1.0, 1.0)
-            pooled = (z * sign)[batch.windows].max(1).values
-            y = F.relu((pooled - mean * sign) * (scale * sign * torch.rsqrt(var + 1e-5)) + shift)
+        y = self._norm_relu_pool(0, z, batch.counts, lambda v: v[batch.windows].max(1).values)
+        if batch.conv_windows is None or batch.conv_where is None or batch.conv_shape is None:
+            n, h, w = batch.shape
+            x = y[batch.where.view(-1)].view(n, h, w, -1).permute(0, 3, 1, 2)  # NHWC memory
+            return self._layers_from(1, x, shared_input=False)
+        # the second convolution on the batch's distinct windows over pooled positions
+        weight, bias = self.conv_weights[1], self.conv_biases[1]
+        rows, taps = batch.conv_windows.shape
+        out_ch, in_ch = weight.shape[1], weight.shape[2]
+        cols = y[batch.conv_windows].view(rows, taps, m, in_ch).permute(2, 0, 1, 3).reshape(m, rows, -1)
+        kernels = weight.permute(0, 3, 4, 2, 1).reshape(m, taps * in_ch, out_ch)
+        z = torch.baddbmm(bias.view(m, 1, out_ch), cols, kernels).transpose(0, 1).reshape(rows, -1)
+        n, h, w = batch.conv_shape
+        pool_kernel, pool_stride = self.arch.pool(1)
+
+        def pool(v: torch.Tensor) -> torch.Tensor:
+            grid = v[batch.conv_where.view(-1)].view(n, h, w, -1)
+            if not pool_kernel:
+                return grid
+            return F.max_pool2d(grid.permute(0, 3, 1, 2), pool_kernel, pool_stride).permute(0, 2, 3, 1)
+
+        x = self._norm_relu_pool(1, z, batch.conv_counts, pool).permute(0, 3, 1, 2)
+        return self._layers_from(2, x, shared_input=False)
+
+    def _norm_relu_pool(self, i: int, z: torch.Tensor, counts: torch.Tensor,
+                        pool: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """Batch norm, ReLU and max-pool of convolution `i`, from its distinct outputs `z`
+        (rows, channels) that occur `counts` times in the batch; `pool(v)` max-pools values
+        given per row of `z` (channels last). Scale, shift and ReLU are monotone in their
+        input, so they run after the pool: on x where the scale is positive, on -x where not."""
+        if not self.arch.batchnorm:
+            return F.relu(pool(z))
+        scale, shift, running_mean, running_var = (t.reshape(-1) for t in self._bn(i))
+        if self.training:
+            weights = counts.to(z.dtype)
+            total = weights.sum()
+            mean = weights @ z / total
+            var = weights @ (z - mean).square() / total
+            with torch.no_grad():  # what F.batch_norm keeps: the unbiased variance
+                running_mean.mul_(0.9).add_(mean.detach(), alpha=0.1)
+                running_var.mul_(0.9).add_(var.detach() * (total / (total - 1)), alpha=0.1)
         else:
-            y = F.relu(z[batch.windows].max(1).values)
-        n, h, w = batch.shape
-        x = y[batch.where.view(-1)].view(n, h, w, -1).permute(0, 3, 1, 2)  # NHWC memory
-        return self._layers_from(1, x, shared_input=False)
+            mean, var = running_mean, running_var
+        sign = torch.where(scale.detach() < 0, -1.0, 1.0)
+        pooled = pool(z * sign)
+        return F.relu((pooled - mean * sign) * (scale * sign * torch.rsqrt(var + 1e-5)) + shift)
 
     def _layers_from(self, first: int, x: torch.Tensor, shared_input: bool) -> torch.Tensor:
         """The network from convolution `first` on (its input `x`) to the logits (N, M, 2);

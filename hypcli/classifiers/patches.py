@@ -54,6 +54,27 @@ def _distinct(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first, inverse.reshape(keys.shape)
 
 
+def _distinct_windows(id_maps: list[np.ndarray], kernel: int, stride: int,
+                      rng: np.random.Generator) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The distinct kernel x kernel windows (at `stride`) of id maps (N_i, S, S), as rows of
+    ids (row by row), and which one sits at every window position of each map."""
+    side = id_maps[0].shape[-1]
+    out = (side - kernel) // stride + 1
+    span = stride * (out - 1) + 1
+    offsets = [(dy, dx) for dy in range(kernel) for dx in range(kernel)]
+    rows = np.concatenate([np.stack([ids[:, dy:dy + span:stride, dx:dx + span:stride]
+                                     for dy, dx in offsets], axis=-1).reshape(-1, len(offsets))
+                           for ids in id_maps]).astype(np.int64)
+    multipliers = rng.integers(1, 2**63, size=len(offsets), dtype=np.uint64) * 2 + 1
+    first, inverse = _distinct(rows.astype(np.uint64) @ multipliers)
+    windows = rows[first]
+    if not np.array_equal(windows[inverse], rows):
+        raise ValueError("two distinct windows share a hash")
+    sizes = np.cumsum([0, *(len(ids) * out * out for ids in id_maps)])
+    return windows, [inverse[lo:hi].reshape(len(ids), out, out).astype(np.int64)
+                     for ids, lo, hi in zip(id_maps, sizes, sizes[1:])]
+
+
 @dataclass
 class PatchIndex:
     """The distinct first-layer patches and pool windows of some frames, and where they are.
@@ -62,13 +83,16 @@ class PatchIndex:
     order; `patch_ids[i]` (N_i, H1, W1) names the patch at every position of the first
     convolution's output for frame array i; `windows` (Q, pk * pk) names the patches in each
     distinct max-pool window, row by row; `window_ids[i]` (N_i, H2, W2) names the window at
-    every pooled position.
+    every pooled position. Where there is a second convolution, `conv_windows` (R, k2 * k2)
+    and `conv_ids[i]` (N_i, H3, W3) do the same for its windows over the pooled positions.
     """
 
     patches: torch.Tensor
     patch_ids: list[torch.Tensor]
     windows: torch.Tensor
     window_ids: list[torch.Tensor]
+    conv_windows: torch.Tensor | None = None
+    conv_ids: list[torch.Tensor] | None = None
 
     @classmethod
     def build(cls, arrays: Sequence[np.ndarray], arch: Arch) -> PatchIndex:
@@ -83,7 +107,6 @@ class PatchIndex:
         if h != w:
             raise ValueError("the patch lookup needs square frames")
         side = (h - kernel) // stride + 1
-        pooled = (side - pool_kernel) // pool_stride + 1
         rng = np.random.default_rng(_HASH_SEED)
         multipliers = rng.integers(1, 2**63, size=(c, kernel, kernel), dtype=np.uint64) * 2 + 1
         hashes = np.concatenate([_window_hashes(f, kernel, stride, side, multipliers).reshape(-1)
@@ -110,33 +133,36 @@ class PatchIndex:
                                           patches[ids, :, dy, dx].transpose(0, 3, 1, 2)):
                         raise ValueError("two distinct patches share a hash")
             patch_ids.append(ids)
-        # the distinct pool windows, as rows of patch ids
-        pspan = pool_stride * (pooled - 1) + 1
-        offsets = [(dy, dx) for dy in range(pool_kernel) for dx in range(pool_kernel)]
-        window_rows = [np.stack([ids[:, dy:dy + pspan:pool_stride, dx:dx + pspan:pool_stride]
-                                 for dy, dx in offsets], axis=-1).reshape(-1, len(offsets))
-                       for ids in patch_ids]
-        rows = np.concatenate(window_rows)
-        keys = rows.astype(np.uint64) @ (rng.integers(1, 2**63, size=len(offsets), dtype=np.uint64) * 2 + 1)
-        first_w, inverse_w = _distinct(keys)
-        windows = rows[first_w]
-        if not np.array_equal(windows[inverse_w], rows):
-            raise ValueError("two distinct pool windows share a hash")
-        wsizes = np.cumsum([0, *(len(r) for r in window_rows)])
-        window_ids = [inverse_w[lo:hi].reshape(len(f), pooled, pooled)
-                      for f, lo, hi in zip(frames, wsizes, wsizes[1:])]
+        pool_windows, window_ids = _distinct_windows(patch_ids, pool_kernel, pool_stride, rng)
+        conv_windows, conv_ids = None, None
+        if len(arch.convs) > 1:
+            _, kernel2, stride2 = arch.convs[1]
+            conv_windows, conv_ids = _distinct_windows(window_ids, kernel2, stride2, rng)
         return cls(torch.from_numpy(patches.reshape(len(patches), -1)),
                    [torch.from_numpy(i.astype(np.int64)) for i in patch_ids],
-                   torch.from_numpy(windows.astype(np.int64)),
-                   [torch.from_numpy(i.astype(np.int64)) for i in window_ids])
+                   torch.from_numpy(pool_windows),
+                   [torch.from_numpy(i) for i in window_ids],
+                   None if conv_windows is None else torch.from_numpy(conv_windows),
+                   None if conv_ids is None else [torch.from_numpy(i) for i in conv_ids])
 
-    def batch(self, picks: Sequence[torch.Tensor]) -> PatchBatch:
-        """The batch of frames `picks[i]` of array i, concatenated in that order."""
-        patch_ids = torch.cat([ids[p] for ids, p in zip(self.patch_ids, picks) if p is not None])
-        window_ids = torch.cat([ids[p] for ids, p in zip(self.window_ids, picks) if p is not None])
+    def batch(self, picks: Sequence[torch.Tensor | None]) -> PatchBatch:
+        """The batch of frames `picks[i]` of array i (None: none), concatenated in that order."""
+        def gather(ids: list[torch.Tensor]) -> torch.Tensor:
+            return torch.cat([i[p] for i, p in zip(ids, picks) if p is not None])
+
+        patch_ids, window_ids = gather(self.patch_ids), gather(self.window_ids)
         counts = torch.bincount(patch_ids.view(-1), minlength=len(self.patches))
         used, where = torch.unique(window_ids, return_inverse=True)
-        return PatchBatch(counts, self.windows[used], where, tuple(window_ids.shape))
+        batch = PatchBatch(counts, self.windows[used], where, tuple(window_ids.shape))
+        if self.conv_windows is not None and self.conv_ids is not None:
+            conv_ids = gather(self.conv_ids)
+            used2, where2 = torch.unique(conv_ids, return_inverse=True)
+            local = torch.empty(len(self.windows), dtype=torch.long)
+            local[used] = torch.arange(len(used))
+            batch.conv_counts = torch.bincount(where2.view(-1), minlength=len(used2))
+            batch.conv_windows = local[self.conv_windows[used2]]
+            batch.conv_where, batch.conv_shape = where2, tuple(conv_ids.shape)
+        return batch
 
     def float_patches(self) -> torch.Tensor:
         """The patches as floats in [0, 1], as the convolution path scales frames."""
@@ -146,9 +172,16 @@ class PatchIndex:
 @dataclass
 class PatchBatch:
     """One batch in patch terms: how often each patch occurs, the distinct pool windows it
-    holds (rows of patch ids) and, for every pooled position (N, H2, W2), its window's row."""
+    holds (rows of patch ids) and, for every pooled position (N, H2, W2), its window's row; the
+    same for the second convolution's windows where the index has them."""
 
     counts: torch.Tensor
     windows: torch.Tensor
     where: torch.Tensor
     shape: tuple[int, int, int]
+    conv_counts: torch.Tensor | None = None
+    """How often each of the batch's distinct second-convolution windows occurs in it."""
+    conv_windows: torch.Tensor | None = None
+    """Those windows as rows of indices into `windows` (the batch's own pool windows)."""
+    conv_where: torch.Tensor | None = None
+    conv_shape: tuple[int, int, int] | None = None

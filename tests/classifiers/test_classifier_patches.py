@@ -48,6 +48,10 @@ def test_the_index_names_every_window_exactly(frames: np.ndarray) -> None:
     ids, wids = index.patch_ids[1].numpy(), index.window_ids[1].numpy()
     rows = index.windows.numpy()[wids[:, 4, 7]]
     np.testing.assert_array_equal(rows, ids[:, 8:11, 14:17].reshape(-1, 9))
+    # and the second convolution's window (k, l) the pool windows at 2k..2k+2 x 2l..2l+2
+    assert index.conv_windows is not None and index.conv_ids is not None
+    rows = index.conv_windows.numpy()[index.conv_ids[1].numpy()[:, 2, 3]]
+    np.testing.assert_array_equal(rows, wids[:, 4:7, 6:9].reshape(-1, 9))
 
 
 def compare(arch: str, frames: np.ndarray, dtype: torch.dtype, train: bool
