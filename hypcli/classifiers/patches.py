@@ -32,6 +32,10 @@ from hypcli.classifiers.model import Arch
 
 _HASH_SEED = 0x5EED
 
+MAX_DISTINCT_SHARE = 0.25
+"""The lookup is refused where more than this share of all positions hold distinct patches:
+it would cost more than the convolution it replaces."""
+
 
 def _window_hashes(frames: np.ndarray, kernel: int, stride: int, out: int,
                    multipliers: np.ndarray) -> np.ndarray:
@@ -112,6 +116,9 @@ class PatchIndex:
         hashes = np.concatenate([_window_hashes(f, kernel, stride, side, multipliers).reshape(-1)
                                  for f in frames])
         first, inverse = _distinct(hashes)
+        if len(first) > MAX_DISTINCT_SHARE * len(hashes):
+            raise ValueError(f"the frames repeat too little for it: {len(first):,} distinct "
+                             f"patches in {len(hashes):,} positions")
         # the distinct patches, cut from the frames at their first positions
         sizes = [len(f) * side * side for f in frames]
         starts = np.cumsum([0, *sizes])

@@ -13,6 +13,7 @@ from hypcli.classifiers.config import ClassifierConfig
 from hypcli.classifiers.model import ARCHS, EnsembleCNN
 from hypcli.classifiers.patches import PatchIndex
 from hypcli.classifiers.train import Trainer, TrainingData
+from hypcli.errors import HypError
 from hypcli.data.collect_minigrid import random_states
 from hypcli.envs import make_layout
 from hypcli.envs.render import LayoutRenderer
@@ -117,3 +118,11 @@ def test_a_run_with_the_lookup_trains_like_the_convolution_path(frames: np.ndarr
     for plain, fast in zip(rows[False], rows[True]):
         for key in ("loss", "ce/OpenRedDoor", "ce/GoToGoal", "div/GoToGoal"):
             assert fast[key] == pytest.approx(plain[key], rel=1e-3, abs=1e-6), key
+
+
+def test_frames_that_do_not_repeat_are_refused() -> None:
+    noise = np.random.default_rng(0).integers(0, 256, (6, 3, 84, 84), dtype=np.uint8)
+    data = TrainingData(noise, np.array([[0], [1]] * 3, np.int8), ("OpenRedDoor",))
+    config = ClassifierConfig(domain="minigrid", method="cnn", arch="minigrid", patch_lookup=True)
+    with pytest.raises(HypError, match="patch_lookup: the frames repeat too little .* distinct patches"):
+        Trainer(config, data)
