@@ -50,6 +50,8 @@ def main() -> None:
     parser.add_argument("--unlabeled", type=int, default=2048)
     parser.add_argument("--reps", type=int, default=3)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--method", choices=("cnn", "divdis"), action="append",
+                        help="only these (repeat for both; default both)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     layouts = 3
@@ -64,6 +66,8 @@ def main() -> None:
     print(machine_line() + f", clock: process CPU time, median of {args.reps} epochs")
     for method, what in (("cnn", "1 member, 32 labeled a step"),
                          ("divdis", "3 members, 32 labeled + 32 unlabeled a step")):
+        if args.method and method not in args.method:
+            continue
         plain, _ = trainer(method, data, patch_lookup=False)
         lookup, build = trainer(method, data, patch_lookup=True)
         assert lookup.patches is not None

@@ -221,7 +221,7 @@ class EnsembleCNN(nn.Module):
         m = self.members
         weight, bias = self.conv_weights[0], self.conv_biases[0]
         z = torch.addmm(bias.reshape(-1), patches, weight.reshape(m * weight.shape[1], -1).t())
-        y = self._norm_relu_pool(0, z, batch.counts, lambda v: v[batch.windows].max(1).values)
+        y = self._norm_relu_pool(0, z, batch.counts, lambda v: _max_of_rows(v, batch.windows))
         if batch.conv_windows is None or batch.conv_where is None or batch.conv_shape is None:
             n, h, w = batch.shape
             x = y[batch.where.view(-1)].view(n, h, w, -1).permute(0, 3, 1, 2)  # NHWC memory
@@ -233,16 +233,16 @@ class EnsembleCNN(nn.Module):
         cols = y[batch.conv_windows].view(rows, taps, m, in_ch).permute(2, 0, 1, 3).reshape(m, rows, -1)
         kernels = weight.permute(0, 3, 4, 2, 1).reshape(m, taps * in_ch, out_ch)
         z = torch.baddbmm(bias.view(m, 1, out_ch), cols, kernels).transpose(0, 1).reshape(rows, -1)
-        n, h, w = batch.conv_shape
+        n = batch.conv_shape[0]
         pool_kernel, pool_stride = self.arch.pool(1)
-
-        def pool(v: torch.Tensor) -> torch.Tensor:
-            grid = v[batch.conv_where.view(-1)].view(n, h, w, -1)
-            if not pool_kernel:
-                return grid
-            return F.max_pool2d(grid.permute(0, 3, 1, 2), pool_kernel, pool_stride).permute(0, 2, 3, 1)
-
-        x = self._norm_relu_pool(1, z, batch.conv_counts, pool).permute(0, 3, 1, 2)
+        where = batch.conv_where
+        if pool_kernel:  # each pooled position's window of rows, row by row
+            where = where.unfold(1, pool_kernel, pool_stride).unfold(2, pool_kernel, pool_stride)
+        h, w = where.shape[1:3]
+        windows = where.reshape(n * h * w, -1)
+        x = self._norm_relu_pool(1, z, batch.conv_counts,
+                                 lambda v: _max_of_rows(v, windows).view(n, h, w, -1))
+        x = x.permute(0, 3, 1, 2)
         return self._layers_from(2, x, shared_input=False)
 
     def _norm_relu_pool(self, i: int, z: torch.Tensor, counts: torch.Tensor,
@@ -369,6 +369,18 @@ class EnsembleCNN(nn.Module):
 
     def parameters_per_member(self) -> int:
         return sum(p[0].numel() for p in self.parameters())
+
+
+def _max_of_rows(values: torch.Tensor, windows: torch.Tensor) -> torch.Tensor:
+    """(rows, C) values, (P, taps) windows of row indices -> (P, C): each window's maximum
+    per channel. The gradient goes to the window's first maximum, as max-pool's does; it is
+    picked without autograd and gathered, so the backward pass scatters P x C values, not
+    P x taps x C."""
+    with torch.no_grad():  # max-pool's kernel (channels last) finds the firsts fastest
+        taps = values[windows].unsqueeze(2).permute(0, 3, 1, 2)     # (P, C, taps, 1)
+        first = F.max_pool2d(taps, (taps.shape[2], 1), return_indices=True)[1]
+        rows = windows.gather(1, first.view(len(windows), -1))
+    return values.gather(0, rows)
 
 
 class _Crop(nn.Module):

@@ -159,13 +159,12 @@ class PatchIndex:
 
         patch_ids, window_ids = gather(self.patch_ids), gather(self.window_ids)
         counts = torch.bincount(patch_ids.view(-1), minlength=len(self.patches))
-        used, where = torch.unique(window_ids, return_inverse=True)
-        batch = PatchBatch(counts, self.windows[used], where, tuple(window_ids.shape))
+        used, local = _used(window_ids, len(self.windows))
+        batch = PatchBatch(counts, self.windows[used], local[window_ids], tuple(window_ids.shape))
         if self.conv_windows is not None and self.conv_ids is not None:
             conv_ids = gather(self.conv_ids)
-            used2, where2 = torch.unique(conv_ids, return_inverse=True)
-            local = torch.empty(len(self.windows), dtype=torch.long)
-            local[used] = torch.arange(len(used))
+            used2, local2 = _used(conv_ids, len(self.conv_windows))
+            where2 = local2[conv_ids]
             batch.conv_counts = torch.bincount(where2.view(-1), minlength=len(used2))
             batch.conv_windows = local[self.conv_windows[used2]]
             batch.conv_where, batch.conv_shape = where2, tuple(conv_ids.shape)
@@ -174,6 +173,17 @@ class PatchIndex:
     def float_patches(self) -> torch.Tensor:
         """The patches as floats in [0, 1], as the convolution path scales frames."""
         return self.patches.float().div_(255.0)
+
+
+def _used(ids: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The distinct values of `ids` (in [0, size)), ascending, and every value's position
+    among them (-1 for values absent): torch.unique's answer without its sort."""
+    present = torch.zeros(size, dtype=torch.bool)
+    present[ids.view(-1)] = True
+    used = present.nonzero().view(-1)
+    local = torch.full((size,), -1, dtype=torch.long)
+    local[used] = torch.arange(len(used))
+    return used, local
 
 
 @dataclass
