@@ -265,8 +265,8 @@ class EnsembleCNN(nn.Module):
         else:
             mean, var = running_mean, running_var
         sign = torch.where(scale.detach() < 0, -1.0, 1.0)
-        pooled = pool(z * sign)
-        return F.relu((pooled - mean * sign) * (scale * sign * torch.rsqrt(var + 1e-5)) + shift)
+        slope = scale * sign * torch.rsqrt(var + 1e-5)
+        return F.relu(torch.addcmul(shift - mean * sign * slope, pool(z * sign), slope))
 
     def _layers_from(self, first: int, x: torch.Tensor, shared_input: bool) -> torch.Tensor:
         """The network from convolution `first` on (its input `x`) to the logits (N, M, 2);

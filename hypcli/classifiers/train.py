@@ -355,7 +355,9 @@ class Trainer:
                 with torch.no_grad():
                     old = previous(self.unlabeled[uidx]).softmax(-1)[..., 1].view(len(ulogits), S, self.phase)
                 div = dbat_disagreement(ulogits.softmax(-1)[..., 1], old)
-            loss = ce.sum() + cfg.diversity_weight * div.sum() + cfg.marginal_weight * reg.sum()
+            loss = ce.sum()
+            if ulogits is not None:  # else both terms are 0: adding them changes nothing
+                loss = loss + cfg.diversity_weight * div.sum() + cfg.marginal_weight * reg.sum()
             value = loss.item()
             if not math.isfinite(value):
                 raise HypError(f"training diverged: the loss is {value} in epoch {self.epoch + 1}"
@@ -368,10 +370,11 @@ class Trainer:
                 known = y >= 0
                 correct += ((logits.argmax(-1) == y) & known).sum(0).numpy()
                 seen += known.sum(0).numpy()
+            ce_values, div_values = ce.detach().numpy(), div.detach().numpy()
             sums["loss"] += value
-            sums["ce"] += ce.detach().numpy()
-            sums["div"] += div.detach().numpy()
-            on_step(f"loss {value:.4f} ce {ce.mean().item():.4f} div {div.mean().item():.4g}")
+            sums["ce"] += ce_values
+            sums["div"] += div_values
+            on_step(f"loss {value:.4f} ce {ce_values.mean():.4f} div {div_values.mean():.4g}")
         self.seconds += time.perf_counter() - start
         steps = self.steps_per_epoch
         row: dict[str, Any] = {"phase": self.phase, "epoch": self.epoch + 1,
