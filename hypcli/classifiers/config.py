@@ -60,9 +60,10 @@ class ClassifierConfig:
     threads: Count | None = None
     """torch threads; None leaves torch's."""
     patch_lookup: bool = field(default=False, metadata={NEUTRAL: False})
-    """Train the first layer as a lookup of the data's distinct patches
+    """Train the first two convolutions on the data's distinct patches and windows
     (`hypcli.classifiers.patches`): the same network and gradients, float rounding aside;
-    about 3x faster on DoorMultiKey frames with the minigrid network."""
+    with the minigrid network on DoorMultiKey frames ~2.7x the samples/s for cnn and ~5.5x
+    for a 3-member divdis. Frames that repeat too little are refused."""
     preset: str = ""
     """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
 

@@ -16,6 +16,10 @@ batch instead of on every position of every frame:
   their output at the max-pool (min-pool) of the convolution's: the pool runs first, over the
   distinct windows, and the rest on the pooled values only.
 
+The second convolution, where there is one, sees windows of pooled positions, which recur too
+(~700 distinct in a batch's 2,592): it runs as one batched matrix product over the batch's
+distinct windows, its batch norm and max-pool as above.
+
 This is the same function as the convolution path with the same gradients, computed in
 another order, so results agree up to float rounding (a test checks outputs and gradients).
 """
