@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -11,6 +11,7 @@ import yaml
 
 from hypcli.classifiers.model import ARCHS
 from hypcli.errors import HypError
+from hypcli.provenance import NEUTRAL
 from hypcli.settings import build, given
 from hypcli.validation import Count, NonNegative, Positive, Seed, check, one_of
 
@@ -58,6 +59,11 @@ class ClassifierConfig:
     """balanced (positives and negatives weigh the same) or none."""
     threads: Count | None = None
     """torch threads; None leaves torch's."""
+    patch_lookup: bool = field(default=False, metadata={NEUTRAL: False})
+    """Train the first two convolutions on the data's distinct patches and windows
+    (`hypcli.classifiers.patches`): the same network and gradients, float rounding aside;
+    with the minigrid network on DoorMultiKey frames ~2.7x the samples/s for cnn and ~5.5x
+    for a 3-member divdis. Frames that repeat too little are refused."""
     preset: str = ""
     """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
 

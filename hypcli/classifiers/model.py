@@ -21,13 +21,17 @@ agree). Frames stay uint8 until `forward`, which divides by 255.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+if TYPE_CHECKING:
+    from hypcli.classifiers.patches import PatchBatch
 
 NUM_CLASSES = 2
 
@@ -206,10 +210,75 @@ class EnsembleCNN(nn.Module):
             x = x[..., arch.crop:x.shape[-2] - arch.crop, arch.crop:x.shape[-1] - arch.crop]
         # oneDNN's CPU convolutions, grouped ones above all, run faster on NHWC tensors
         x = x.contiguous(memory_format=torch.channels_last)
+        return self._layers_from(0, x, shared_input=not per_member)
+
+    def forward_patches(self, patches: torch.Tensor, batch: PatchBatch) -> torch.Tensor:
+        """Logits (N, M, 2) of a batch given in patch terms (`hypcli.classifiers.patches`):
+        `patches` (U, C * k * k) in [0, 1], and the batch's patch counts and windows. The
+        first stage (and the second, where the batch has its windows) runs on distinct
+        patches and windows; the layers after them as in `forward`, whose function this is,
+        up to float rounding."""
+        m = self.members
+        weight, bias = self.conv_weights[0], self.conv_biases[0]
+        z = torch.addmm(bias.reshape(-1), patches, weight.reshape(m * weight.shape[1], -1).t())
+        y = self._norm_relu_pool(0, z, batch.counts, lambda v: _max_of_rows(v, batch.windows))
+        if batch.conv_windows is None or batch.conv_where is None or batch.conv_shape is None:
+            n, h, w = batch.shape
+            x = y[batch.where.view(-1)].view(n, h, w, -1).permute(0, 3, 1, 2)  # NHWC memory
+            return self._layers_from(1, x, shared_input=False)
+        # the second convolution on the batch's distinct windows over pooled positions
+        weight, bias = self.conv_weights[1], self.conv_biases[1]
+        rows, taps = batch.conv_windows.shape
+        out_ch, in_ch = weight.shape[1], weight.shape[2]
+        cols = y[batch.conv_windows].view(rows, taps, m, in_ch).permute(2, 0, 1, 3).reshape(m, rows, -1)
+        kernels = weight.permute(0, 3, 4, 2, 1).reshape(m, taps * in_ch, out_ch)
+        z = torch.baddbmm(bias.view(m, 1, out_ch), cols, kernels).transpose(0, 1).reshape(rows, -1)
+        n = batch.conv_shape[0]
+        pool_kernel, pool_stride = self.arch.pool(1)
+        where = batch.conv_where
+        if pool_kernel:  # each pooled position's window of rows, row by row
+            where = where.unfold(1, pool_kernel, pool_stride).unfold(2, pool_kernel, pool_stride)
+        h, w = where.shape[1:3]
+        windows = where.reshape(n * h * w, -1)
+        x = self._norm_relu_pool(1, z, batch.conv_counts,
+                                 lambda v: _max_of_rows(v, windows).view(n, h, w, -1))
+        x = x.permute(0, 3, 1, 2)
+        return self._layers_from(2, x, shared_input=False)
+
+    def _norm_relu_pool(self, i: int, z: torch.Tensor, counts: torch.Tensor,
+                        pool: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """Batch norm, ReLU and max-pool of convolution `i`, from its distinct outputs `z`
+        (rows, channels) that occur `counts` times in the batch; `pool(v)` max-pools values
+        given per row of `z` (channels last). Scale, shift and ReLU are monotone in their
+        input, so they run after the pool: on x where the scale is positive, on -x where not."""
+        if not self.arch.batchnorm:
+            return F.relu(pool(z))
+        scale, shift, running_mean, running_var = (t.reshape(-1) for t in self._bn(i))
+        if self.training:
+            weights = counts.to(z.dtype)
+            total = weights.sum()
+            mean = weights @ z / total
+            var = weights @ (z - mean).square() / total
+            with torch.no_grad():  # what F.batch_norm keeps: the unbiased variance
+                running_mean.mul_(0.9).add_(mean.detach(), alpha=0.1)
+                running_var.mul_(0.9).add_(var.detach() * (total / (total - 1)), alpha=0.1)
+        else:
+            mean, var = running_mean, running_var
+        sign = torch.where(scale.detach() < 0, -1.0, 1.0)
+        slope = scale * sign * torch.rsqrt(var + 1e-5)
+        return F.relu(torch.addcmul(shift - mean * sign * slope, pool(z * sign), slope))
+
+    def _layers_from(self, first: int, x: torch.Tensor, shared_input: bool) -> torch.Tensor:
+        """The network from convolution `first` on (its input `x`) to the logits (N, M, 2);
+        with `shared_input`, the first convolution's input is one frame for all members."""
+        m, arch = self.members, self.arch
+        n = x.shape[0]
         for i, ((_, _, stride), weight, bias) in enumerate(zip(arch.convs, self.conv_weights,
                                                                self.conv_biases)):
+            if i < first:
+                continue
             flat_w = weight.reshape(m * weight.shape[1], *weight.shape[2:])
-            groups = 1 if (i == 0 and not per_member) else m
+            groups = 1 if (i == 0 and shared_input) else m
             x = F.conv2d(x, flat_w, bias.reshape(-1), stride=stride, groups=groups)
             if arch.batchnorm:  # channels are member-major, so one call normalises every member
                 scale, shift, mean, var = self._bn(i)
@@ -300,6 +369,18 @@ class EnsembleCNN(nn.Module):
 
     def parameters_per_member(self) -> int:
         return sum(p[0].numel() for p in self.parameters())
+
+
+def _max_of_rows(values: torch.Tensor, windows: torch.Tensor) -> torch.Tensor:
+    """(rows, C) values, (P, taps) windows of row indices -> (P, C): each window's maximum
+    per channel. The gradient goes to the window's first maximum, as max-pool's does; it is
+    picked without autograd and gathered, so the backward pass scatters P x C values, not
+    P x taps x C."""
+    with torch.no_grad():  # max-pool's kernel (channels last) finds the firsts fastest
+        taps = values[windows].unsqueeze(2).permute(0, 3, 1, 2)     # (P, C, taps, 1)
+        first = F.max_pool2d(taps, (taps.shape[2], 1), return_indices=True)[1]
+        rows = windows.gather(1, first.view(len(windows), -1))
+    return values.gather(0, rows)
 
 
 class _Crop(nn.Module):
