@@ -199,7 +199,8 @@ def test_bad_input_is_one_line(classifier_experiment: Path, tmp_path: Path) -> N
              (dict(seeds=(5,)), "no finished cell for cnn, seed 5"),
              (dict(figure4_ladder=3), "figure 4 ladder 3 is not one of this run's ladders (0, 11)"),
              (dict(scale="huge"), "unknown scale 'huge'"),
-             (dict(methods=("dbat",)), "unknown method 'dbat'"),
+             (dict(methods=("jepa",)), "unknown method 'jepa'"),
+             (dict(methods=("dbat",)), "no finished cell for dbat, seed 0"),
              (dict(classifiers=tmp_path), "not a `hyp montezuma-classifier` run folder")]
     for overrides, words in cases:
         config = _config(classifier_experiment, tmp_path / "out")
@@ -209,6 +210,63 @@ def test_bad_input_is_one_line(classifier_experiment: Path, tmp_path: Path) -> N
             run_montezuma_policy(config)
         assert words in str(info.value) and "\n" not in str(info.value), (overrides, info.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_dbat_classifier_cell_becomes_an_option_with_its_weight(classifier_experiment: Path,
+                                                                   ladder_climb, tmp_path: Path) -> None:
+    """D-BAT at diversity weight 1 (the diversity study's winner) is a method like the others:
+    its cell's best member terminates the option, and the option records the weight."""
+    from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
+
+    copy = tmp_path / "mzc"
+    shutil.copytree(classifier_experiment, copy)
+    obs, y = ladder_climb
+    cell = copy / "cells" / "n1-dbat-s0"
+    train_classifiers(resolve_config("montezuma", method="dbat", arch="small", epochs=1, members=2,
+                                     diversity_weight=1.0, subgoals=("ClimbDownLadder",)),
+                      TrainingData(obs, y, ("ClimbDownLadder",), obs), cell / "classifier",
+                      show_progress=False)
+    _write(cell / "run.json", {
+        "format": "hypcli.experiments.montezuma_classifier.cell", "schema_version": 1,
+        "status": "complete", "result": {
+            "key": "n1-dbat-s0", "method": "dbat", "seed": 0, "n_rooms": 1, "rooms": [1],
+            "best_member": 1, "classifier_run": "classifier"}})
+    config = _config(copy, tmp_path / "run")
+    config.methods, config.ladders = ("dbat",), (0,)
+    run = run_montezuma_policy(config)
+    [row] = csv.DictReader((run / "results.csv").open())
+    assert (row["method"], row["setting"], row["member"]) == ("dbat", "dbat, weight 1", "1")
+    [option] = read_cells(run / "cells", OPTION_FORMAT)
+    assert option["diversity_weight"] == 1.0 and option["marginal_weight"] is None
+    assert [(e["method"], e["executions"]) for e in summarize([option])] == [("dbat", 3)]
+    assert (run / "figure3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_dbat_figure3_spec_plans_dbat_beside_the_papers_setting(tmp_path: Path) -> None:
+    """montezuma-fig3-dbat: 5 seeds of D-BAT at weight 1 and of cnn and divdis at the paper's
+    weights, one dataset of each kind shared by every classifier, and a cost for every cell."""
+    from hypcli.classifiers import resolve_config
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import load_spec
+
+    cells = plan(load_spec("montezuma-fig3-dbat", runs=tmp_path))
+    stage = {s: [c for c in cells if c.stage.name == s] for s in {c.stage.name for c in cells}}
+    assert {s: len(v) for s, v in stage.items()} == {"data": 3, "classifiers": 30, "dbat": 15,
+                                                     "policy": 90, "dbat-policy": 45, "report": 1}
+    dbat = {c.config["methods"][0]: c.config["diversity_weight"] for c in stage["dbat"]}
+    assert dbat == {"dbat": 1.0}
+    paper = {(c.config["methods"][0], c.config["diversity_weight"], c.config["marginal_weight"])
+             for c in stage["classifiers"]}
+    assert paper == {("cnn", None, None), ("divdis", None, None)}  # the preset's weights:
+    preset = resolve_config("montezuma")
+    assert (preset.diversity_weight, preset.marginal_weight) == (3e-4, 0.0)  # the paper's
+    datasets = {p for c in stage["classifiers"] + stage["dbat"] for p in c.config["data"].values()}
+    assert datasets == {str(tmp_path / "data" / d / "data.h5") for d in ("train", "eval", "unlabeled")}
+    sources = {c.config["classifiers"] for c in stage["dbat-policy"]}
+    assert sources == {str(tmp_path / "dbat" / c.key) for c in stage["dbat"]}
+    assert {c.config["seeds"] is None for c in stage["dbat-policy"]} == {True}
+    assert {c.key.split("-s")[1][0] for c in stage["dbat"]} == set("01234")
+    assert all(c.estimate > 0 for c in cells)
 
 
 def test_figure4_shows_a_ladder_whose_base_room_was_never_trained_on() -> None:

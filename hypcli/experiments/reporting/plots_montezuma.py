@@ -97,7 +97,7 @@ def figure3(rows: list[dict[str, Any]], out: Path) -> Path:
     settings = _some(rows, "Figure 3")
     summary = summarize(rows)
     fig, (ax, rate_ax) = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-    for method in ("cnn", "standard", "divdis"):
+    for method in STYLE:
         points = sorted((e for e in summary if e["method"] == method), key=lambda e: e["n_rooms"])
         if not points:
             continue
@@ -143,7 +143,7 @@ def figure4(rows: list[dict[str, Any]], out: Path, ladder: int, n_rooms: int | N
     cells = [c for c in cells if c["n_rooms"] == n_rooms]
     spec = LADDERS[ladder]
     rooms = list(dict.fromkeys((spec.top_room, spec.base_room)))
-    methods = [m for m in ("cnn", "standard", "divdis") if any(c["method"] == m for c in cells)]
+    methods = [m for m in STYLE if any(c["method"] == m for c in cells)]
     fig, axes = plt.subplots(len(rooms), len(methods), figsize=(3.4 * len(methods), 4.3 * len(rooms)),
                              squeeze=False)
     for row, room in enumerate(rooms):

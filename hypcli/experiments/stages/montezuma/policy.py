@@ -1,7 +1,8 @@
 """The paper's policy experiment on Montezuma's Revenge (Algorithm 3, Figures 3 and 4).
 
-For every cell of a finished `hyp montezuma-classifier` run (a method, a seed, the first n
-rooms of its room order), the best member of that cell's classifier becomes a termination
+For every cell of a finished `hyp montezuma-classifier` run (a method among cnn, standard,
+divdis and D-BAT, a seed, the first n rooms of its room order; the cell records the weights its
+classifier was trained at), the best member of that cell's classifier becomes a termination
 signal: a pfrl DQN option is trained from each ladder top, rewarded 1 (and terminated) only
 when the member's probability exceeds 0.5 on the current 4x84x84 stack. Losing a life also
 ends an episode (terminal, reward 0); an episode longer than `max_episode_steps` is cut.
@@ -51,18 +52,20 @@ import numpy as np
 import torch
 
 from hypcli.atomic import write_csv
+from hypcli.classifiers.run import read_config
 from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
 from hypcli.experiments.stages.montezuma.classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
-                                                            read_experiment)
+                                                            EXPERIMENT_METHODS, read_experiment)
+from hypcli.experiments.stages.montezuma.diversity import setting
 from hypcli.options.dqn import DQNConfig
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
-from hypcli.validation import Count, Seed, check
+from hypcli.validation import Count, Seed, check, one_of
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
 EXPERIMENT_VERSION = 3
@@ -70,7 +73,8 @@ WHAT = "Montezuma policy experiment (`hyp montezuma-policy`)"
 OPTION_FORMAT = "hypcli.experiments.montezuma_policy.cell"
 OPTION_VERSION = 1
 OPTION_WHAT = "Montezuma option cell"
-METHODS = ("cnn", "standard", "divdis")
+METHODS = EXPERIMENT_METHODS
+"""Every method the classifier experiment trains: cnn, standard, divdis and D-BAT."""
 THRESHOLD = 0.5
 EVAL_EPSILON = 0.05
 
@@ -135,7 +139,8 @@ class MontezumaPolicyConfig:
     seeds: tuple[Seed, ...] | None = None
     """Classifier seeds; none given: the scale's, else every seed of the classifier experiment."""
     methods: tuple[str, ...] | None = None
-    """Methods, a subset of cnn, standard and divdis."""
+    """Methods, a subset of cnn, standard, divdis and dbat (each with the diversity weight its
+    classifier cells were trained at)."""
     steps: Count | None = None
     """DQN steps per option, overriding the scale's."""
     executions: Count | None = None
@@ -171,8 +176,7 @@ class MontezumaPolicyConfig:
             raise HypError(f"figure 4 ladder {self.figure4_ladder} is not one of this run's "
                            f"ladders ({', '.join(map(str, ladders))})")
         for m in self.methods or ():
-            if m not in METHODS:
-                raise HypError(f"unknown method '{m}' (known: {', '.join(METHODS)})")
+            one_of("method", m, METHODS)
 
     def scale_ladders(self) -> tuple[int, ...]:
         """The ladder tops the options start from: the scale's (with its override), else all."""
@@ -305,6 +309,8 @@ def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
         raise HypError(f"{config.classifiers}: the classifier cell is not complete")
     row = source["result"]
     shared = {k: v for k, v in settings(config).items() if k not in (*GRID_KEYS, "classifiers")}
+    classifier_run = Path(config.classifiers) / row["classifier_run"]
+    trained = setting(row["method"], read_config(classifier_run).to_dict())
     seed = 1000 * row["seed"] + ladder  # the classifier seed and the ladder together, so cells differ
     with RunFolder.new(folder, OPTION_FORMAT, OPTION_VERSION, OPTION_WHAT,
                        jsonable({**shared, "classifier": config.classifiers, "ladder": ladder}),
@@ -312,8 +318,8 @@ def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
         import_pfrl().utils.set_random_seed(seed)
         sim = MontezumaSim()
         try:
-            option, env = ladder_option(sim, spec, Path(config.classifiers) / row["classifier_run"],
-                                        row["best_member"], dqn, scale.arch, scale.max_episode_steps)
+            option, env = ladder_option(sim, spec, classifier_run, row["best_member"], dqn,
+                                        scale.arch, scale.max_episode_steps)
             start = time.perf_counter()
             runs = option.learn(env, scale.steps, whole_episodes=True)
             summary = train_summary(option, runs, time.perf_counter() - start)
@@ -328,7 +334,9 @@ def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
             "n_rooms": row["n_rooms"], "rooms": list(row["rooms"]), "ladder": ladder,
             "top_room": spec.top_room, "top": list(spec.top), "target_room": spec.base_room,
             "target_seen": spec.base_room in row["rooms"], "member": row["best_member"],
-            "classifier_run": str(Path(config.classifiers) / row["classifier_run"]), **summary,
+            "setting": trained["setting"], "diversity_weight": trained["diversity_weight"],
+            "marginal_weight": trained["marginal_weight"],
+            "classifier_run": str(classifier_run), **summary,
             "executions": rows, "mean_distance": mean if math.isfinite(mean) else math.inf,
             "unscored": int(np.sum(~np.isfinite(distances))),
             "fired_fraction": float(np.mean([r["fired"] for r in rows])),
@@ -340,7 +348,7 @@ def run_cell(config: MontezumaPolicyConfig, folder: Path) -> Path:
 
 # -- results --------------------------------------------------------------------------------
 
-CELL_COLUMNS = ("method", "seed", "n_rooms", "rooms", "ladder", "top_room", "target_room",
+CELL_COLUMNS = ("method", "setting", "seed", "n_rooms", "rooms", "ladder", "top_room", "target_room",
                 "target_seen", "member", "mean_distance", "unscored", "fired_fraction",
                 "died_fraction", "in_target_fraction", "train_steps", "train_episodes",
                 "train_fired", "train_seconds", "train_steps_per_second", "classifier_run")
