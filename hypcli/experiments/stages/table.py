@@ -26,18 +26,49 @@ RATES = {
     "minigrid_collect_states_per_s": 16_547,
     "classifier_member_samples_per_s_nature": 1_350,
     "classifier_member_samples_per_s_small": 3_300,
+    "classifier_member_samples_per_s_minigrid": 850,
+    "classifier_member_samples_per_s_cells-max": 6_300,
     "classifier_unlabeled_factor": 1.45,
+    "classifier_unlabeled_factor_minigrid": 2.76,
+    "classifier_unlabeled_factor_cells-max": 2.04,
     "agent_env_steps_per_s": 200,  # the demo's 60k-step runs, two at a time on 2 cores
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
 }
 """Measured rates behind the dry-run estimates, on a 2-core x86_64 machine at 1 torch thread.
 
-Collection: `hyp collect` end to end (docs/benchmarks.md). Classifiers: one epoch of all 5
-DoorMultiKey subgoals on the 964 states of task 0 (member-samples: samples x members x
-subgoals per second of the training loop); divdis and dbat take 1.45x as long for their
-unlabeled batches. Agent: whole `hyp run-agent` runs of `make demo`. Montezuma: collection and
-the option DQN on frame replay (docs/benchmarks.md)."""
+Collection: `hyp collect` end to end (docs/benchmarks.md). Classifiers, one rate per network
+(`hypcli.classifiers.model.ARCHS`, each at the batch size of the preset that uses it): member-
+samples (samples x members x subgoals) per second of training on all 5 DoorMultiKey subgoals
+of the 964 states of task 0. nature and small: per second of the training loop; divdis and
+dbat take 1.45x as long per member for their unlabeled batches. minigrid (the `minigrid`
+preset, batches of 32) and cells-max (`minigrid-cells`, 64): process CPU seconds per epoch of
+`hyp train-classifiers`, the difference of a short and a longer run so that start-up is left
+out, cnn for the rate and 3-member divdis for that network's unlabeled factor
+(docs/benchmarks.md). Agent: whole `hyp run-agent` runs of `make demo`. Montezuma: collection
+and the option DQN on frame replay (docs/benchmarks.md)."""
+
+SAME_COST = {"minigrid-max": "minigrid"}
+"""Networks priced at another's rate: minigrid-max has the authors' convolutions and layers,
+only its head pools over positions before them."""
+
+
+def classifier_rate(arch: str) -> float:
+    """Member-samples per CPU-second of training network `arch` (labeled batches only)."""
+    prefix = "classifier_member_samples_per_s_"
+    key = prefix + SAME_COST.get(arch, arch)
+    if key not in RATES:
+        measured = ", ".join(k[len(prefix):] for k in RATES if k.startswith(prefix))
+        raise HypError(f"no measured training rate for classifier network '{arch}' "
+                       f"(measured: {measured})")
+    return RATES[key]
+
+
+def unlabeled_factor(arch: str) -> float:
+    """How much longer a divdis or dbat member trains than a cnn on network `arch`, for its
+    unlabeled batches: the network's own measured factor, else the one of nature and small."""
+    return RATES.get(f"classifier_unlabeled_factor_{SAME_COST.get(arch, arch)}",
+                     RATES["classifier_unlabeled_factor"])
 
 
 @dataclass(frozen=True)
@@ -205,9 +236,8 @@ def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float
     cls = config["classifier"]
     states = sum(_dataset_states(p, inputs) for p in config["labeled"])
     members = (1 if cls["method"] == "cnn" else cls["members"]) * len(cls["subgoals"])
-    factor = RATES["classifier_unlabeled_factor"] if cls["method"] in ("divdis", "dbat") else 1.0
-    rate = RATES[f"classifier_member_samples_per_s_{'nature' if cls['arch'] == 'nature' else 'small'}"]
-    return cls["epochs"] * states * members * factor / rate
+    factor = unlabeled_factor(cls["arch"]) if cls["method"] in ("divdis", "dbat") else 1.0
+    return cls["epochs"] * states * members * factor / classifier_rate(cls["arch"])
 
 
 def _build_train_options(params: dict[str, Any], folder: Path) -> Any:
@@ -400,7 +430,7 @@ def _estimate_montezuma_classifier(config: dict[str, Any], inputs: Inputs) -> fl
     scale = cfg.resolved_scale()
     [method], [n_rooms] = cfg.methods, cfg.counts()
     preset = resolve_config("montezuma", arch=scale.arch, members=cfg.members)
-    rate = RATES[f"classifier_member_samples_per_s_{'nature' if scale.arch == 'nature' else 'small'}"]
+    rate = classifier_rate(scale.arch)
     steps = cfg.room_steps()
     collected = {name: _montezuma_states(jsonable(collect_config(cfg.scale, name, Path(name), cfg.rooms)))
                  for name in ("train", "eval")}
