@@ -61,9 +61,9 @@ class ClassifierConfig:
     """torch threads; None leaves torch's."""
     patch_lookup: bool = field(default=False, metadata={NEUTRAL: False})
     """Train the first two convolutions on the data's distinct patches and windows
-    (`hypcli.classifiers.patches`): the same network and gradients, float rounding aside;
-    with the minigrid network on DoorMultiKey frames ~2.7x the samples/s for cnn and ~5.5x
-    for a 3-member divdis. Frames that repeat too little are refused."""
+    (`hypcli.classifiers.patches`): the same network and gradients, float rounding aside, at
+    several times the samples/s (docs/benchmarks.md). Frames that repeat too little are
+    refused."""
     preset: str = ""
     """Packaged preset name (minigrid, minigrid-demo, montezuma, ...) or a YAML file."""
 

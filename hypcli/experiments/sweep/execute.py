@@ -73,11 +73,12 @@ def execute_cell(job: dict[str, Any], tracker: Any, *inputs: Any) -> dict[str, A
     write_json(started, {"digest": job["digest"], "host": socket.gethostname(),
                          "started": now()})
     folder.mkdir(parents=True, exist_ok=True)
-    begin = time.perf_counter()
+    begin, begin_cpu = time.perf_counter(), time.process_time()
     output = stage.run(job["config"], folder)
-    seconds = time.perf_counter() - begin
+    seconds, cpu_seconds = time.perf_counter() - begin, time.process_time() - begin_cpu
     result = {"id": job["id"], "digest": job["digest"], "type": job["type"],
-              "output": str(output), "seconds": round(seconds, 3), "host": socket.gethostname(),
+              "output": str(output), "seconds": round(seconds, 3),
+              "cpu_seconds": round(cpu_seconds, 3), "host": socket.gethostname(),
               "finished": now()}
     write_json(done, {**result, "config": job["config"], "provenance": provenance()})
     return result
