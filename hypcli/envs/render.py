@@ -95,6 +95,25 @@ class LayoutRenderer:
         under = np.where(in_door, self.door_open, under)
         yield rows, ax, ay, self.agent_lut[under, adir]
 
+    def _state_changes(self, state: np.ndarray) -> list[tuple[int, int, int]]:
+        """`_changes` for one state, as (x, y, tile id) Python ints in the same painting order:
+        the env, the controller and the classifiers render one state at a time, where numpy's
+        per-call overhead is most of the cost of the batch path."""
+        ax, ay, adir, _, door, *keys = state.tolist()
+        dx, dy = self.layout.door
+        cells = [(dx, dy, int(self.door_tiles[door]))]
+        for color in range(len(KEY_COLORS)):
+            kx, ky = keys[2 * color], keys[2 * color + 1]
+            if kx >= 0:
+                cells.append((kx, ky, int(self.key_tiles[color])))
+        under = self.goal if (ax, ay) == self.layout.goal else self.empty
+        if (ax, ay) == (dx, dy):
+            if door != DOOR_OPEN:
+                raise ValueError("a state puts the agent inside a closed door")
+            under = self.door_open
+        cells.append((ax, ay, int(self.agent_lut[under, adir])))
+        return cells
+
     def render(self, states: np.ndarray) -> np.ndarray:
         """Frames for (N, STATE_SIZE) states: (N, 3, obs_size, obs_size) uint8.
 
@@ -102,6 +121,12 @@ class LayoutRenderer:
         a state changes: the door, the keys on the floor and the agent.
         """
         states = np.atleast_2d(np.asarray(states, dtype=np.int64))
+        if len(states) == 1:
+            frame = self.frame_base.copy()
+            ts, pad = self.tile_size, self.pad
+            for x, y, tile in self._state_changes(states[0]):
+                frame[:, pad + y * ts:pad + (y + 1) * ts, pad + x * ts:pad + (x + 1) * ts] = self.tiles[tile]
+            return frame[None]
         out = np.empty((len(states), 3, self.obs_size, self.obs_size), dtype=np.uint8)
         out[:] = self.frame_base
         for rows, x, y, tiles in self._changes(states):
@@ -112,6 +137,11 @@ class LayoutRenderer:
         """(N, size, size) int64 ids into `tiles`: cell (y, x) of a state's frame is
         `tiles[ids[y, x]]`, exactly as `render` paints it."""
         states = np.atleast_2d(np.asarray(states, dtype=np.int64))
+        if len(states) == 1:
+            ids = self.base_ids.copy()
+            for x, y, tile in self._state_changes(states[0]):
+                ids[y, x] = tile
+            return ids[None]
         ids = np.repeat(self.base_ids[None], len(states), axis=0)
         for rows, x, y, tiles in self._changes(states):
             ids[rows, y, x] = tiles

@@ -67,6 +67,35 @@ def test_frames_match_minigrid_render() -> None:
                 env.reset()
 
 
+def test_one_state_renders_as_in_a_batch() -> None:
+    """The one-state path of `render` and `tile_ids` (Python ints, no numpy gathers) paints
+    what the batch path does, on the goal, in the open door and with keys carried."""
+    env = DoorMultiKeyEnv(task_seed=3, random_start=True)
+    layout, renderer = env.layout, env.renderer
+    rng = np.random.default_rng(1)
+    states = []
+    for _ in range(6):
+        env.reset()
+        for _ in range(150):
+            env.step(int(rng.integers(6)))
+            states.append(env.get_state())
+    for cell in (layout.goal, layout.door):
+        state = layout.start_state()
+        state[:5] = (*cell, 2, -1, DOOR_OPEN)
+        states.append(state)
+    states = np.stack(states)
+    assert (states[:, 3] >= 0).any() and (states[:, 4] == DOOR_OPEN).any()
+    frames, ids = renderer.render(states), renderer.tile_ids(states)
+    for i, state in enumerate(states):
+        assert np.array_equal(renderer.render(state[None])[0], frames[i])
+        assert np.array_equal(renderer.tile_ids(state)[0], ids[i])
+    inside_closed = layout.start_state()
+    inside_closed[:2] = layout.door
+    for one_or_two in (inside_closed[None], np.stack([inside_closed] * 2)):
+        with pytest.raises(ValueError, match="inside a closed door"):
+            renderer.render(one_or_two)
+
+
 def test_state_round_trip() -> None:
     env = gym.make(DOORMULTIKEY_ID, task_seed=2).unwrapped
     env.reset()
