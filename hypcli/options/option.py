@@ -23,7 +23,7 @@ from hypcli.options.dqn import DQNConfig, frontier_exploration
 from hypcli.options.exploration import FrontierExploration, count_key
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.learning import make_learner
-from hypcli.options.termination import Termination
+from hypcli.options.termination import AllHold, Termination
 from hypcli.progress import OnProgress
 
 
@@ -69,6 +69,8 @@ class OptionSet:
     instead of drawing uniformly; every step, whichever option took it, teaches the explorer.
     """
 
+    all_hold: AllHold | None = None
+
     def __init__(self, terminations: list[Termination], dqn_config: DQNConfig, n_actions: int,
                  frames: Frames, timeout: int, learning: str = "intra") -> None:
         counts_poses = dqn_config.exploration == "frontier" or (dqn_config.count_bonus and dqn_config.count_over == "pose")
@@ -87,8 +89,9 @@ class OptionSet:
 
     def fires(self, state: np.ndarray) -> np.ndarray:
         """Which options' hypotheses say their subgoal holds in `state`."""
-        return np.fromiter((t.holds(state) for t in self.terminations), dtype=bool,
-                           count=len(self.terminations))
+        if self.all_hold is None:  # built on first use: option sets pickled without one get one too
+            self.all_hold = AllHold(self.terminations)
+        return self.all_hold(state)
 
     def execute(self, index: int, env: OptionEnv, state: Any, learn: bool,
                 max_steps: int | None = None, eval_epsilon: float = 0.0,

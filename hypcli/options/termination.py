@@ -81,6 +81,37 @@ class ClassifierTermination:
         return bool(self.cache.probabilities(state)[self._row, self.member] > self.threshold)
 
 
+class AllHold:
+    """Every termination's answer on one state, (n,) bool, as `[t.holds(state) for t in
+    terminations]` gives it, in one call: the members of one classifier run compare one
+    memoised row of probabilities with their thresholds, ground-truth predicates read one
+    predicate table, and any other mix asks each termination in turn."""
+
+    def __init__(self, terminations: list[Termination]) -> None:
+        self.terminations = terminations
+        self.cache: ClassifierCache | None = None
+        self.layout: Layout | None = None
+        if terminations and all(isinstance(t, ClassifierTermination) for t in terminations) \
+                and len({id(t.cache) for t in terminations}) == 1:
+            self.cache = terminations[0].cache
+            self.rows = np.array([t._row for t in terminations])
+            self.members = np.array([t.member for t in terminations])
+            self.thresholds = np.array([t.threshold for t in terminations])
+        elif terminations and all(isinstance(t, PredicateTermination) for t in terminations) \
+                and len({id(t.layout) for t in terminations}) == 1:
+            self.layout = terminations[0].layout
+            self.subgoals = [t.subgoal for t in terminations]
+
+    def __call__(self, state: np.ndarray) -> np.ndarray:
+        if self.cache is not None:
+            return self.cache.probabilities(state)[self.rows, self.members] > self.thresholds
+        if self.layout is not None:
+            table = predicate_table(state[None], self.layout)
+            return np.array([table[s][0] for s in self.subgoals], dtype=bool)
+        return np.fromiter((t.holds(state) for t in self.terminations), dtype=bool,
+                           count=len(self.terminations))
+
+
 def perfect_terminations(layout: Layout, subgoals: tuple[str, ...] = MINIGRID_SUBGOALS
                          ) -> list[Termination]:
     """One ground-truth termination per subgoal."""

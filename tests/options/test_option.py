@@ -61,6 +61,38 @@ def test_classifier_termination_member_threshold_and_memo() -> None:
     assert run.calls == 1  # one forward pass per distinct state, shared by all members
 
 
+class VaryingRun(FakeRun):
+    """Probabilities that change from frame to frame, so members disagree across states."""
+
+    def predict_all(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        self.calls += 1
+        level = frames.reshape(len(frames), -1).astype(np.float64).mean(axis=1, keepdims=True)
+        return {s: (np.sin(level * (i + 1) + np.arange(self.k)) + 1) / 2 for i, s in enumerate(self.subgoals)}
+
+
+def test_all_hold_answers_as_each_termination() -> None:
+    """`OptionSet.fires` answers for all options at once exactly what each termination says."""
+    from hypcli.options.termination import AllHold, ClassifierTermination
+
+    env = DoorMultiKeyEnv(task_seed=3)
+    env.reset()
+    frames = GridFrames(env.renderer)
+    members = classifier_terminations(VaryingRun(env.layout), frames)
+    members.append(ClassifierTermination(members[0].cache, "GoToGoal", 1, threshold=0.2))
+    truth = [PredicateTermination(s, env.layout) for s in MINIGRID_SUBGOALS for _ in range(2)]
+    rng = np.random.default_rng(0)
+    states = []
+    for _ in range(300):
+        env.step(int(rng.integers(6)))
+        states.append(env.get_state())
+    for terms in (members, truth, members[:4] + truth[:3]):
+        every = AllHold(terms)
+        answers = np.stack([every(s) for s in states])
+        assert answers.dtype == bool and answers.shape == (len(states), len(terms))
+        assert np.array_equal(answers, [[t.holds(s) for t in terms] for s in states])
+        assert 0 < answers.mean() < 1
+
+
 def test_bad_classifier_run_is_refused() -> None:
     env = DoorMultiKeyEnv(task_seed=3, size=6)
     with pytest.raises(HypError, match="domain 'montezuma'"):
