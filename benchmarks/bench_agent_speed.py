@@ -1,107 +1,147 @@
-"""The option learner's compute: a 15-option agent on rendered frames against tile-id grids.
+"""The issue's agent target: a 15-option divdis agent, today's code against an earlier commit's.
 
-speed     CPU-seconds per 1,000 env steps of the hierarchical agent (PPO over 15 ground-truth
-          options, 3 per subgoal standing in for a 3-member ensemble, intra-option learning),
-          `DQNConfig(torso="frames")` against `torso="tiles"`, interleaved for ROUNDS rounds
-          (frames, tiles, frames, ...) so that a change in machine load hits both; medians and
-          the per-round ratio range. CPU time, not wall time: the machine is shared.
-learning  `perfect` (5 ground-truth options) on task 3 with each torso, same seed: the mean
-          reward of the last 20 episodes. The torsos differ only at float rounding, so the
-          runs diverge, but they should learn alike.
-Run: .venv/bin/python benchmarks/bench_agent_speed.py [--steps N] [--rounds R] [--learn-steps N]
+The agent is `hyp run-agent --method divdis` on a `minigrid-cells` classifier run (3 members
+x 5 subgoals = 15 options, intra-option learning) on test task 3. The classifier run is
+trained here, small (seed 0's labels, seeds 1-2 unlabeled, one epoch), unless `--classifiers`
+names one: the agent's cost does not depend on how good its members are, only on how many
+distinct states they classify.
+
+Each variant runs in its own process with its code on PYTHONPATH: the baseline is the tree of
+`--baseline` (default: the last commit before the speed work, found by its subject line),
+extracted with `git archive`; the others are this checkout with a setting (a `DQNConfig`
+field) changed. A process trains WARM env steps untimed (the replay fills, the first updates
+run), then `--steps` more, timed in CPU seconds of that process (the machine is shared, so
+CPU time is the steadier figure), torch on 1 thread. Variants run interleaved for ROUNDS
+rounds, so that a change in machine load hits all; medians, and each variant's ratio to the
+baseline per round. The variants' records (the episodes' rewards and lengths) say whether a
+setting changed the agent's numbers.
+Run: .venv/bin/python benchmarks/bench_agent_speed.py [--steps N] [--rounds R]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from common import machine_line  # noqa: E402
-
-from hypcli.provenance import cpu_model  # noqa: E402
-
-TASK, WARMUP = 3, 500
-TORSOS = ("frames", "tiles")
-
-
-def agent15(torso: str):
-    """The 15-option agent of `bench_agent.py`'s agent-15 part, on the given torso."""
-    from hypcli.agent.hierarchical import AgentConfig, HierarchicalAgent, Records, make_ppo
-    from hypcli.envs.doormultikey import DoorMultiKeyEnv
-    from hypcli.envs.predicates import MINIGRID_SUBGOALS
-    from hypcli.options import DQNConfig, PredicateTermination
-    from hypcli.options.doormultikey import make_options
-    from hypcli.options.pfrl_util import import_pfrl
-
-    import_pfrl().utils.set_random_seed(0)
-    env = DoorMultiKeyEnv(task_seed=TASK)
-    env.reset()
-    # epsilon decays from step 0 (not from the first reward), so greedy actions, which run the
-    # network, take their share of the steps from the start
-    config = AgentConfig(method="perfect", out=Path("unused"),
-                         dqn=DQNConfig(replay_start_size=WARMUP, epsilon_from_reward=False, torso=torso))
-    agent = HierarchicalAgent(config, env)
-    terms = [PredicateTermination(s, env.layout) for s in MINIGRID_SUBGOALS for _ in range(3)]
-    agent.options = make_options(terms, config.dqn, env.renderer, config.timeout, config.learning)
-    agent.skills = list(agent.options.options)
-    agent.controller = make_ppo(config.ppo, 15, env.renderer, env.observation_space.shape)
-    agent.records = Records([s.name for s in agent.skills])
-    return agent
+REPO = Path(__file__).resolve().parent.parent
+BASELINE_SUBJECT = "plots: one list of methods, their order and their line styles"
+"""The last commit before the speed work: the issue's 'today'."""
+TASK, WARM = 3, 1500
+VARIANTS = {"now": {}, "now-tiles": {"torso": "tiles"}}
+"""This checkout's variants: the DQNConfig settings each changes."""
 
 
-def cpu_s_per_1k(torso: str, steps: int) -> float:
-    agent = agent15(torso)
-    agent.train(WARMUP, show_progress=False)
-    cpu = time.process_time()
-    agent.train(WARMUP + steps, show_progress=False)
-    return (time.process_time() - cpu) / steps * 1000
-
-
-def final_reward(torso: str, steps: int) -> tuple[float, int]:
+def part(steps: int, warm: int, classifiers: str, dqn: dict) -> dict:
+    """In the variant's process: train the agent WARM steps, then time `steps` more."""
+    torch.set_num_threads(1)
     from hypcli.agent.hierarchical import AgentConfig, HierarchicalAgent
     from hypcli.envs.doormultikey import DoorMultiKeyEnv
     from hypcli.options import DQNConfig
     from hypcli.options.pfrl_util import import_pfrl
 
     import_pfrl().utils.set_random_seed(0)
-    agent = HierarchicalAgent(AgentConfig(method="perfect", out=Path("unused"), dqn=DQNConfig(torso=torso)),
-                              DoorMultiKeyEnv(task_seed=TASK))
-    agent.train(steps, show_progress=False)
-    episodes = agent.records.episodes
-    return float(np.mean([e[1] for e in episodes[-20:]])), len(episodes)
+    env = DoorMultiKeyEnv(task_seed=TASK)
+    env.reset(seed=TASK)
+    config = AgentConfig(method="divdis", classifiers=Path(classifiers), out=Path("unused"),
+                         steps=warm + steps, dqn=DQNConfig(**dqn))
+    agent = HierarchicalAgent(config, env)
+    agent.train(warm, show_progress=False)
+    cpu = time.process_time()
+    agent.train(warm + steps, show_progress=False)
+    cpu = time.process_time() - cpu
+    return {"cpu_s_per_1k": cpu / steps * 1000, "episodes": [list(e) for e in agent.records.episodes],
+            "choices": agent.records.choices.tolist()}
+
+
+def run_part(code: Path, steps: int, warm: int, classifiers: Path, dqn: dict) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(code)}
+    proc = subprocess.run([sys.executable, __file__, "--part", json.dumps([steps, warm, str(classifiers), dqn])],
+                          capture_output=True, text=True, env=env, cwd=code)
+    if proc.returncode != 0:
+        raise SystemExit(f"the agent under {code} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def hyp(*args: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(REPO)})
+    if proc.returncode != 0:
+        raise SystemExit(f"hyp {args[0]} failed:\n{proc.stderr[-3000:]}")
+
+
+def train_classifiers(folder: Path) -> Path:
+    """A small minigrid-cells divdis run: seed 0 labeled, seeds 1-2 unlabeled, one epoch."""
+    hyp("collect", "minigrid", "--seeds", "0", "--random-placements", "100", "--out", str(folder / "labeled.h5"))
+    hyp("collect", "minigrid", "--seeds", "1,2", "--unlabeled", "--random-placements", "100",
+        "--out", str(folder / "unlabeled.h5"))
+    hyp("train-classifiers", "--preset", "minigrid-cells", "--method", "divdis", "--epochs", "1",
+        "--labeled", str(folder / "labeled.h5"), "--unlabeled", str(folder / "unlabeled.h5"),
+        "--threads", "1", "--out", str(folder / "classifiers"), "--quiet")
+    return folder / "classifiers"
+
+
+def baseline_tree(rev: str | None, folder: Path) -> tuple[str, Path]:
+    """The baseline commit (`rev`, or the one with BASELINE_SUBJECT) and its extracted tree."""
+    if rev is None:
+        found = subprocess.run(["git", "log", "--format=%h", "--fixed-strings", f"--grep={BASELINE_SUBJECT}", "HEAD"],
+                               capture_output=True, text=True, cwd=REPO, check=True).stdout.split()
+        if not found:
+            raise SystemExit(f"no commit with the subject '{BASELINE_SUBJECT}' here; pass --baseline REV")
+        rev = found[-1]
+    tree = folder / "baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", rev], capture_output=True, cwd=REPO, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return rev, tree
 
 
 def main() -> None:
+    if len(sys.argv) == 3 and sys.argv[1] == "--part":
+        print(json.dumps(part(*json.loads(sys.argv[2]))))
+        return
     parser = argparse.ArgumentParser()
-    parser.add_argument("--steps", type=int, default=2000, help="timed env steps per round and torso")
+    parser.add_argument("--steps", type=int, default=3000, help="timed env steps per round and variant")
+    parser.add_argument("--warm", type=int, default=WARM, help="untimed env steps before them")
     parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--learn-steps", type=int, default=0, help="perfect on task 3 per torso (0: skip)")
+    parser.add_argument("--baseline", help="the commit to compare against (default: the last before the speed work)")
+    parser.add_argument("--classifiers", type=Path, help="a minigrid-cells divdis run (default: train a small one)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    sys.path.insert(0, str(Path(__file__).parent))
+    from common import machine_line  # not at the top: a baseline's process runs this file under older code
+
     print(machine_line())
-    print(f"cpu: {cpu_model()}, torch threads {torch.get_num_threads()}")
-    times: dict[str, list[float]] = {t: [] for t in TORSOS}
-    for round_ in range(args.rounds):
-        for torso in TORSOS:
-            times[torso].append(cpu_s_per_1k(torso, args.steps))
-        print(f"round {round_}: " + ", ".join(f"{t} {times[t][-1]:.2f}" for t in TORSOS) + " CPU-s / 1k steps")
-    ratios = [f / t for f, t in zip(times["frames"], times["tiles"])]
-    print(f"agent-15 ({args.steps} steps after {WARMUP}, {args.rounds} rounds, medians): "
-          f"frames {statistics.median(times['frames']):.2f}, tiles {statistics.median(times['tiles']):.2f} "
-          f"CPU-s / 1k steps; frames/tiles {statistics.median(ratios):.2f}x "
-          f"(rounds {min(ratios):.2f}-{max(ratios):.2f})")
-    if args.learn_steps:
-        for torso in TORSOS:
-            reward, episodes = final_reward(torso, args.learn_steps)
-            print(f"perfect task {TASK}, {args.learn_steps} steps, torso {torso}: "
-                  f"mean reward of the last 20 of {episodes} episodes {reward:.3f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        rev, base = baseline_tree(args.baseline, folder)
+        classifiers = args.classifiers or train_classifiers(folder)
+        codes = {f"baseline {rev}": (base, {})} | {name: (REPO, dqn) for name, dqn in VARIANTS.items()}
+        print(f"15-option divdis agent (minigrid-cells run {classifiers.name}), task {TASK}: {args.steps} timed env "
+              f"steps after {args.warm}, {args.rounds} interleaved rounds, torch threads 1 in every process")
+        results: dict[str, list[dict]] = {name: [] for name in codes}
+        for round_ in range(args.rounds):
+            for name, (code, dqn) in codes.items():
+                results[name].append(run_part(code, args.steps, args.warm, classifiers, dqn))
+            print(f"round {round_}: " + ", ".join(f"{n} {r[-1]['cpu_s_per_1k']:.2f}" for n, r in results.items())
+                  + " CPU-s / 1k steps", flush=True)
+    base_name = next(iter(codes))
+    base_times = [r["cpu_s_per_1k"] for r in results[base_name]]
+    for name, runs in results.items():
+        times = [r["cpu_s_per_1k"] for r in runs]
+        ratios = [b / t for b, t in zip(base_times, times)]
+        same = runs[0]["episodes"] == results[base_name][0]["episodes"]
+        print(f"{name:>24}: {statistics.median(times):6.2f} CPU-s / 1k steps, {statistics.median(ratios):5.2f}x "
+              f"baseline (rounds {min(ratios):.2f}-{max(ratios):.2f}), episodes "
+              f"{'identical to' if same else 'differ from'} the baseline's ({len(runs[0]['episodes'])})")
 
 
 if __name__ == "__main__":
