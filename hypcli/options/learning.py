@@ -173,10 +173,11 @@ class IntraOptionDQN:
         counts = ~torch.from_numpy(np.stack([t["holds"] for t in batch]))
         terminal = torch.tensor([t["is_state_terminal"] for t in batch])
         bonus = torch.tensor([t["reward"] for t in batch], dtype=torch.float32)
-        q = self.model(self._frames(states))
+        inputs = self._frames(np.concatenate([states, next_states]))  # one render for both halves
+        q = self.model(inputs[:len(batch)])
         q_taken = q.gather(2, actions.view(-1, 1, 1).expand(-1, self.n_options, 1)).squeeze(2)
         with torch.no_grad():
-            next_max = self.target(self._frames(next_states)).max(dim=2).values
+            next_max = self.target(inputs[len(batch):]).max(dim=2).values
         done = fires | terminal[:, None]
         reward = torch.where(fires, 1.0, bonus[:, None])
         target = reward + self.config.gamma * (~done).float() * next_max
