@@ -16,6 +16,8 @@ same gradients, without rendering a frame or running either convolution.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -86,19 +88,44 @@ class TileTorso(GridTorso):
         rows = near + torch.arange(9) * self.n_tiles
         return torch.where(near < 0, 9 * self.n_tiles, rows).view(-1, 9)
 
+    def tables(self) -> torch.Tensor:
+        """The 3x3 convolution's (9 T + 1, out) table: row k * T + t is W2[:, :, dy, dx] .
+        relu(conv1 of tile t), k = 3 * dy + dx, and the last row is zeros (off the grid)."""
+        conv2 = self.net[1]
+        embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
+        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
+        return torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+
+    def tables_now(self) -> torch.Tensor:
+        """`tables()`, remembered while the weights are frozen (`requires_grad` off, as in a
+        target network) and unchanged, which their versions tell: `load_state_dict` bumps
+        them. A target network then builds its table once per synchronisation instead of at
+        every update; the same computation on the same weights, so the same floats. Weights
+        that learn are not remembered: fused Adam steps them without bumping their versions."""
+        weights = (self.conv.weight, self.conv.bias, self.net[1].weight)
+        if any(w.requires_grad for w in weights):
+            return self.tables()
+        versions = tuple(w._version for w in weights)
+        found = _REMEMBERED_TABLES.get(self)
+        if found is None or found[0] != versions:
+            found = _REMEMBERED_TABLES[self] = (versions, self.tables())
+        return found[1]
+
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
         conv2, linear = self.net[1], self.net[4]
         n, cells, _ = ids.shape
-        embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
-        # table[k * T + t] = W2[:, :, dy, dx] . relu(embedding[t]), k = 3 * dy + dx; then a zero row
-        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
-        table = torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+        table = self.tables_now()
         rows = self.neighbour_rows(ids)
         # which rows each cell sums, as a (cells, 9 T + 1) 0/1 matrix: one matmul, whose
         # backward is one more, costs less here than a gather's scatter-add
         picks = torch.zeros(len(rows), len(table)).scatter_(1, rows, 1.0)
         h = F.relu(torch.addmm(conv2.bias, picks, table)).view(n, cells, cells, -1).permute(0, 3, 1, 2).flatten(1)
         return F.relu(linear(h))
+
+
+_REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[int, ...], torch.Tensor]] = \
+    weakref.WeakKeyDictionary()
+"""`TileTorso.tables_now`'s tables, outside the modules so that a pickled agent carries none."""
 
 
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,

@@ -236,3 +236,30 @@ def test_epsilon_from_reward_for_separate_dqns_and_the_flat_dqn() -> None:
     assert rewarded, "no episode reached the goal; pick a longer run"
     assert agent.controller.explorer.rewarded_at is not None
     assert agent.controller.explorer.rewarded_at <= rewarded[0]
+
+
+def test_remembered_tile_tables_leave_the_learning_bit_identical(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Options on the tile torso learn to the same weights and actions whether the torso
+    reuses its tables between weight changes or rebuilds them every call."""
+    from hypcli.options.networks import TileTorso
+
+    def run() -> tuple[list[int], dict]:
+        import_pfrl().utils.set_random_seed(0)
+        env = DoorMultiKeyEnv(task_seed=3, size=6)
+        options = two_options(env, "intra", DQNConfig(replay_start_size=50, epsilon_decay_steps=200,
+                                                      epsilon_from_reward=False, torso="tiles",
+                                                      target_update_interval=40))
+        ends, done = [], 0
+        while done < 500:
+            env.reset()
+            ex = options.execute(done % 2, env, env.get_state(), learn=True)
+            done += ex.steps
+            ends.append(int(ex.state.sum()))
+        return ends, options.learner.model.state_dict()
+
+    remembered = run()
+    monkeypatch.setattr(TileTorso, "tables_now", TileTorso.tables)
+    rebuilt = run()
+    assert remembered[0] == rebuilt[0]
+    for name, value in remembered[1].items():
+        assert torch.equal(value, rebuilt[1][name]), name

@@ -95,3 +95,33 @@ def test_pfrls_dqns_refuse_the_tile_torso_rather_than_ignore_it() -> None:
     env = DoorMultiKeyEnv(task_seed=3)
     with pytest.raises(HypError, match="torso 'tiles' is the intra-option learner's"):
         make_dqn(DQNConfig(torso="tiles"), 7, GridFrames(env.renderer))
+
+
+def test_remembered_tables_follow_every_change_of_the_weights() -> None:
+    """A frozen TileTorso (a target network) reuses its tables until a `load_state_dict`
+    changes its weights, one that learns rebuilds them each call: the outputs of both stay
+    bitwise those of a torso that rebuilds its tables every call."""
+    env = DoorMultiKeyEnv(task_seed=3)
+    ids = torch.from_numpy(env.renderer.tile_ids(varied_states(env)))
+    torch.manual_seed(0)
+    torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+    target = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer)).requires_grad_(False)
+    optimizer = torch.optim.Adam(torso.parameters(), lr=1e-2, fused=True)
+
+    def rebuilt(module: TileTorso) -> torch.Tensor:
+        copy = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+        copy.load_state_dict(module.state_dict())
+        with torch.no_grad():
+            return copy(ids)
+
+    assert target.tables_now() is target.tables_now()
+    for _ in range(3):
+        optimizer.zero_grad()
+        torso(ids).square().sum().backward()
+        optimizer.step()
+        with torch.no_grad():
+            assert torch.equal(torso(ids), rebuilt(torso))
+            before = target(ids)
+            target.load_state_dict(torso.state_dict())
+            assert not torch.equal(target(ids), before)
+            assert torch.equal(target(ids), rebuilt(torso))
