@@ -16,6 +16,7 @@ same gradients, without rendering a frame or running either convolution.
 
 from __future__ import annotations
 
+import functools
 import weakref
 
 import numpy as np
@@ -82,11 +83,9 @@ class TileTorso(GridTorso):
         """(N, cells, cells) tile ids -> (N * cells * cells, 9) rows of the 3x3 table: row
         k * T + id for the neighbour at offset k, or the padding row 9 * T off the grid."""
         n, cells, _ = ids.shape
-        padded = F.pad(ids, (1, 1, 1, 1), value=-1)
-        offsets = [padded[:, dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)]
-        near = torch.stack(offsets, dim=3)
-        rows = near + torch.arange(9) * self.n_tiles
-        return torch.where(near < 0, 9 * self.n_tiles, rows).view(-1, 9)
+        near, row_of, offset_base = neighbour_lookup(cells, self.n_tiles)
+        flat = torch.cat([ids.reshape(n, -1), ids.new_full((n, 1), self.n_tiles)], dim=1)
+        return row_of[flat[:, near] + offset_base].view(-1, 9)
 
     def tables(self) -> torch.Tensor:
         """The 3x3 convolution's (9 T + 1, out) table: row k * T + t is W2[:, :, dy, dx] .
@@ -97,18 +96,18 @@ class TileTorso(GridTorso):
         return torch.cat([table, table.new_zeros(1, conv2.out_channels)])
 
     def tables_now(self) -> torch.Tensor:
-        """`tables()`, remembered while the weights are frozen (`requires_grad` off, as in a
-        target network) and unchanged, which their versions tell: `load_state_dict` bumps
-        them. A target network then builds its table once per synchronisation instead of at
-        every update; the same computation on the same weights, so the same floats. Weights
-        that learn are not remembered: fused Adam steps them without bumping their versions."""
+        """`tables()`, remembered while no gradient is wanted of them and the weights they are
+        built from hold the values they were built from: a target network's forward passes
+        reuse one table until the next synchronisation, the greedy actions one until the next
+        update, instead of rebuilding it at each call. The same computation on the same
+        values, so the same floats. (Values, not versions, are compared: fused Adam steps the
+        weights in place without bumping their versions.)"""
         weights = (self.conv.weight, self.conv.bias, self.net[1].weight)
-        if any(w.requires_grad for w in weights):
+        if torch.is_grad_enabled() and any(w.requires_grad for w in weights):
             return self.tables()
-        versions = tuple(w._version for w in weights)
         found = _REMEMBERED_TABLES.get(self)
-        if found is None or found[0] != versions:
-            found = _REMEMBERED_TABLES[self] = (versions, self.tables())
+        if found is None or not all(torch.equal(a, b) for a, b in zip(found[0], weights)):
+            found = _REMEMBERED_TABLES[self] = (tuple(w.detach().clone() for w in weights), self.tables())
         return found[1]
 
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
@@ -123,7 +122,21 @@ class TileTorso(GridTorso):
         return F.relu(linear(h))
 
 
-_REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[int, ...], torch.Tensor]] = \
+@functools.lru_cache
+def neighbour_lookup(cells: int, n_tiles: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What `TileTorso.neighbour_rows` indexes with, so that it is three gathers: (cells^2, 9)
+    positions of each cell's 3x3 neighbours in a flat grid of ids with one more position,
+    cells^2, whose id T stands for off the grid; the table row of offset k and id t at
+    k * (T + 1) + t (9 T for t = T); and the offsets' bases k * (T + 1)."""
+    positions = np.pad(np.arange(cells * cells).reshape(cells, cells), 1, constant_values=cells * cells)
+    near = np.stack([positions[dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)], axis=-1)
+    k, t = np.arange(9)[:, None], np.arange(n_tiles + 1)[None]
+    row_of = np.where(t == n_tiles, 9 * n_tiles, k * n_tiles + t)
+    return (torch.from_numpy(near.reshape(-1, 9)), torch.from_numpy(row_of.reshape(-1)),
+            torch.arange(9) * (n_tiles + 1))
+
+
+_REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[torch.Tensor, ...], torch.Tensor]] = \
     weakref.WeakKeyDictionary()
 """`TileTorso.tables_now`'s tables, outside the modules so that a pickled agent carries none."""
 

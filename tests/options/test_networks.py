@@ -98,9 +98,8 @@ def test_pfrls_dqns_refuse_the_tile_torso_rather_than_ignore_it() -> None:
 
 
 def test_remembered_tables_follow_every_change_of_the_weights() -> None:
-    """A frozen TileTorso (a target network) reuses its tables until a `load_state_dict`
-    changes its weights, one that learns rebuilds them each call: the outputs of both stay
-    bitwise those of a torso that rebuilds its tables every call."""
+    """Without autograd a TileTorso reuses its tables until its weights change (a fused Adam
+    step, a `load_state_dict`): its outputs stay bitwise those of rebuilding them every call."""
     env = DoorMultiKeyEnv(task_seed=3)
     ids = torch.from_numpy(env.renderer.tile_ids(varied_states(env)))
     torch.manual_seed(0)
@@ -116,6 +115,8 @@ def test_remembered_tables_follow_every_change_of_the_weights() -> None:
 
     assert target.tables_now() is target.tables_now()
     for _ in range(3):
+        with torch.no_grad():
+            assert torso.tables_now() is torso.tables_now()
         optimizer.zero_grad()
         torso(ids).square().sum().backward()
         optimizer.step()
@@ -125,3 +126,19 @@ def test_remembered_tables_follow_every_change_of_the_weights() -> None:
             target.load_state_dict(torso.state_dict())
             assert not torch.equal(target(ids), before)
             assert torch.equal(target(ids), rebuilt(torso))
+
+
+def test_neighbour_rows_name_each_cells_3x3_neighbours() -> None:
+    """Row k * T + id for the neighbour at offset k = 3 dy + dx, 9 T off the grid, cell by cell."""
+    env = DoorMultiKeyEnv(task_seed=3)
+    ids = env.renderer.tile_ids(varied_states(env, 4))
+    torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+    n_tiles, (n, cells, _) = torso.n_tiles, ids.shape
+    rows = torso.neighbour_rows(torch.from_numpy(ids)).view(n, cells, cells, 9).numpy()
+    for i in range(n):
+        for y in range(cells):
+            for x in range(cells):
+                for k in range(9):
+                    ny, nx = y + k // 3 - 1, x + k % 3 - 1
+                    inside = 0 <= ny < cells and 0 <= nx < cells
+                    assert rows[i, y, x, k] == (k * n_tiles + ids[i, ny, nx] if inside else 9 * n_tiles)
