@@ -97,11 +97,16 @@ def baseline_tree(rev: str | None, folder: Path) -> tuple[str, Path]:
         if not found:
             raise SystemExit(f"no commit with the subject '{BASELINE_SUBJECT}' here; pass --baseline REV")
         rev = found[-1]
-    tree = folder / "baseline"
+    return rev, tree_of(rev, folder)
+
+
+def tree_of(rev: str, folder: Path) -> Path:
+    """The files of commit `rev`, extracted under `folder`."""
+    tree = folder / rev.replace("/", "_")
     tree.mkdir()
     archive = subprocess.run(["git", "archive", rev], capture_output=True, cwd=REPO, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
-    return rev, tree
+    return tree
 
 
 def main() -> None:
@@ -113,6 +118,10 @@ def main() -> None:
     parser.add_argument("--warm", type=int, default=WARM, help="untimed env steps before them")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--baseline", help="the commit to compare against (default: the last before the speed work)")
+    parser.add_argument("--revs", nargs="*", default=[],
+                        help="more commits to run beside the baseline (a lever's gain), each REV or REV:SETTINGS, "
+                             "SETTINGS a JSON object of DQNConfig fields")
+    parser.add_argument("--only", nargs="*", help="run only these of this checkout's variants (default: all)")
     parser.add_argument("--classifiers", type=Path, help="a minigrid-cells divdis run (default: train a small one)")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -123,8 +132,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         rev, base = baseline_tree(args.baseline, folder)
+        trees: dict[str, Path] = {}
+
+        def tree(commit: str) -> Path:
+            if commit not in trees:
+                trees[commit] = tree_of(commit, folder)
+            return trees[commit]
+
         classifiers = args.classifiers or train_classifiers(folder)
-        codes = {f"baseline {rev}": (base, {})} | {name: (REPO, dqn) for name, dqn in VARIANTS.items()}
+        codes = {f"baseline {rev}": (base, {})} | {
+            rev: (tree(rev.split(":")[0]), json.loads(rev.split(":", 1)[1]) if ":" in rev else {}) for rev in args.revs} | {
+            name: (REPO, dqn) for name, dqn in VARIANTS.items() if args.only is None or name in args.only}
         print(f"15-option divdis agent (minigrid-cells run {classifiers.name}), task {TASK}: {args.steps} timed env "
               f"steps after {args.warm}, {args.rounds} interleaved rounds, torch threads 1 in every process")
         results: dict[str, list[dict]] = {name: [] for name in codes}
