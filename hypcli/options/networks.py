@@ -16,6 +16,9 @@ same gradients, without rendering a frame or running either convolution.
 
 from __future__ import annotations
 
+import functools
+import weakref
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -80,25 +83,62 @@ class TileTorso(GridTorso):
         """(N, cells, cells) tile ids -> (N * cells * cells, 9) rows of the 3x3 table: row
         k * T + id for the neighbour at offset k, or the padding row 9 * T off the grid."""
         n, cells, _ = ids.shape
-        padded = F.pad(ids, (1, 1, 1, 1), value=-1)
-        offsets = [padded[:, dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)]
-        near = torch.stack(offsets, dim=3)
-        rows = near + torch.arange(9) * self.n_tiles
-        return torch.where(near < 0, 9 * self.n_tiles, rows).view(-1, 9)
+        near, row_of, offset_base = neighbour_lookup(cells, self.n_tiles)
+        flat = torch.cat([ids.reshape(n, -1), ids.new_full((n, 1), self.n_tiles)], dim=1)
+        return row_of[flat[:, near] + offset_base].view(-1, 9)
+
+    def tables(self) -> torch.Tensor:
+        """The 3x3 convolution's (9 T + 1, out) table: row k * T + t is W2[:, :, dy, dx] .
+        relu(conv1 of tile t), k = 3 * dy + dx, and the last row is zeros (off the grid)."""
+        conv2 = self.net[1]
+        embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
+        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
+        return torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+
+    def tables_now(self) -> torch.Tensor:
+        """`tables()`, remembered while no gradient is wanted of them and the weights they are
+        built from hold the values they were built from: a target network's forward passes
+        reuse one table until the next synchronisation, the greedy actions one until the next
+        update, instead of rebuilding it at each call. The same computation on the same
+        values, so the same floats. (Values, not versions, are compared: fused Adam steps the
+        weights in place without bumping their versions.)"""
+        weights = (self.conv.weight, self.conv.bias, self.net[1].weight)
+        if torch.is_grad_enabled() and any(w.requires_grad for w in weights):
+            return self.tables()
+        found = _REMEMBERED_TABLES.get(self)
+        if found is None or not all(torch.equal(a, b) for a, b in zip(found[0], weights)):
+            found = _REMEMBERED_TABLES[self] = (tuple(w.detach().clone() for w in weights), self.tables())
+        return found[1]
 
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
         conv2, linear = self.net[1], self.net[4]
         n, cells, _ = ids.shape
-        embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
-        # table[k * T + t] = W2[:, :, dy, dx] . relu(embedding[t]), k = 3 * dy + dx; then a zero row
-        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
-        table = torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+        table = self.tables_now()
         rows = self.neighbour_rows(ids)
         # which rows each cell sums, as a (cells, 9 T + 1) 0/1 matrix: one matmul, whose
         # backward is one more, costs less here than a gather's scatter-add
         picks = torch.zeros(len(rows), len(table)).scatter_(1, rows, 1.0)
         h = F.relu(torch.addmm(conv2.bias, picks, table)).view(n, cells, cells, -1).permute(0, 3, 1, 2).flatten(1)
         return F.relu(linear(h))
+
+
+@functools.lru_cache
+def neighbour_lookup(cells: int, n_tiles: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What `TileTorso.neighbour_rows` indexes with, so that it is three gathers: (cells^2, 9)
+    positions of each cell's 3x3 neighbours in a flat grid of ids with one more position,
+    cells^2, whose id T stands for off the grid; the table row of offset k and id t at
+    k * (T + 1) + t (9 T for t = T); and the offsets' bases k * (T + 1)."""
+    positions = np.pad(np.arange(cells * cells).reshape(cells, cells), 1, constant_values=cells * cells)
+    near = np.stack([positions[dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)], axis=-1)
+    k, t = np.arange(9)[:, None], np.arange(n_tiles + 1)[None]
+    row_of = np.where(t == n_tiles, 9 * n_tiles, k * n_tiles + t)
+    return (torch.from_numpy(near.reshape(-1, 9)), torch.from_numpy(row_of.reshape(-1)),
+            torch.arange(9) * (n_tiles + 1))
+
+
+_REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[torch.Tensor, ...], torch.Tensor]] = \
+    weakref.WeakKeyDictionary()
+"""`TileTorso.tables_now`'s tables, outside the modules so that a pickled agent carries none."""
 
 
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,

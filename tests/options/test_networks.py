@@ -95,3 +95,50 @@ def test_pfrls_dqns_refuse_the_tile_torso_rather_than_ignore_it() -> None:
     env = DoorMultiKeyEnv(task_seed=3)
     with pytest.raises(HypError, match="torso 'tiles' is the intra-option learner's"):
         make_dqn(DQNConfig(torso="tiles"), 7, GridFrames(env.renderer))
+
+
+def test_remembered_tables_follow_every_change_of_the_weights() -> None:
+    """Without autograd a TileTorso reuses its tables until its weights change (a fused Adam
+    step, a `load_state_dict`): its outputs stay bitwise those of rebuilding them every call."""
+    env = DoorMultiKeyEnv(task_seed=3)
+    ids = torch.from_numpy(env.renderer.tile_ids(varied_states(env)))
+    torch.manual_seed(0)
+    torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+    target = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer)).requires_grad_(False)
+    optimizer = torch.optim.Adam(torso.parameters(), lr=1e-2, fused=True)
+
+    def rebuilt(module: TileTorso) -> torch.Tensor:
+        copy = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+        copy.load_state_dict(module.state_dict())
+        with torch.no_grad():
+            return copy(ids)
+
+    assert target.tables_now() is target.tables_now()
+    for _ in range(3):
+        with torch.no_grad():
+            assert torso.tables_now() is torso.tables_now()
+        optimizer.zero_grad()
+        torso(ids).square().sum().backward()
+        optimizer.step()
+        with torch.no_grad():
+            assert torch.equal(torso(ids), rebuilt(torso))
+            before = target(ids)
+            target.load_state_dict(torso.state_dict())
+            assert not torch.equal(target(ids), before)
+            assert torch.equal(target(ids), rebuilt(torso))
+
+
+def test_neighbour_rows_name_each_cells_3x3_neighbours() -> None:
+    """Row k * T + id for the neighbour at offset k = 3 dy + dx, 9 T off the grid, cell by cell."""
+    env = DoorMultiKeyEnv(task_seed=3)
+    ids = env.renderer.tile_ids(varied_states(env, 4))
+    torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+    n_tiles, (n, cells, _) = torso.n_tiles, ids.shape
+    rows = torso.neighbour_rows(torch.from_numpy(ids)).view(n, cells, cells, 9).numpy()
+    for i in range(n):
+        for y in range(cells):
+            for x in range(cells):
+                for k in range(9):
+                    ny, nx = y + k // 3 - 1, x + k % 3 - 1
+                    inside = 0 <= ny < cells and 0 <= nx < cells
+                    assert rows[i, y, x, k] == (k * n_tiles + ids[i, ny, nx] if inside else 9 * n_tiles)
