@@ -88,9 +88,8 @@ class DQNConfig:
     measured worse on tasks 3-9)."""
     torso: str = field(default="frames", metadata={NEUTRAL: "frames"})
     """What the intra-option learner's network reads: rendered frames, or tile-id grids
-    (`TileTorso`: the same function and gradients up to float rounding; a 15-option agent took
-    1.26x fewer CPU-seconds a step, benchmarks/bench_agent_speed.py). Off by default until the
-    figures are rerun with it."""
+    (`TileTorso`: the same function and gradients up to float rounding, fewer CPU-seconds a
+    step; docs/benchmarks.md). Off by default until the figures are rerun with it."""
 
     def __post_init__(self) -> None:
         one_of("count_over", self.count_over, COUNT_OVER)
