@@ -1,4 +1,6 @@
-"""The `hyp` command line, run as a user would: exit codes, one-line errors, outputs."""
+"""The `hyp` command line as a user sees it: exit codes, one-line errors, outputs. Most run
+in-process (tests/cli_in_process.py); the real executable is run where the process is the
+point: its exit code and stderr, and interruption by a signal."""
 
 from __future__ import annotations
 
@@ -14,78 +16,88 @@ import pytest
 
 from hypcli import __version__
 
+sys.path.insert(0, str(Path(__file__).parent))
+from cli_in_process import hyp as hyp_in_process  # noqa: E402
+
 
 def hyp(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """`python -m hypcli ARGS` in a fresh interpreter."""
     return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
                           cwd=cwd, timeout=300, env={**os.environ, "COLUMNS": "200"})
 
 
-def assert_one_line_error(result: subprocess.CompletedProcess, *words: str) -> None:
-    assert result.returncode != 0
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
+def assert_one_line_error(result: subprocess.CompletedProcess | tuple[int, str, str], *words: str) -> None:
+    code, stderr = (result[0], result[2]) if isinstance(result, tuple) else (result.returncode, result.stderr)
+    assert code != 0
+    assert "Traceback" not in stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
     for word in words:
         assert word in lines[0], lines[0]
 
 
-def test_version_and_help() -> None:
+def test_version_and_help(monkeypatch, capsys) -> None:
     result = hyp("--version")
     assert result.returncode == 0 and __version__ in result.stdout
-    result = hyp("--help")
-    assert result.returncode == 0
+    code, stdout, _ = hyp_in_process(monkeypatch, capsys, "--help")
+    assert code == 0
     for command in ("collect", "inspect"):
-        assert command in result.stdout
+        assert command in stdout
 
 
-def test_collect_and_inspect(tmp_path: Path) -> None:
+def test_collect_and_inspect(tmp_path: Path, monkeypatch, capsys) -> None:
     out = tmp_path / "labeled.h5"
-    result = hyp("collect", "minigrid", "--seeds", "0", "--out", str(out), "--random-placements", "20",
-                 "--quiet")
-    assert result.returncode == 0, result.stderr
-    assert out.exists() and "CollectRedKey" in result.stdout
+    code, stdout, stderr = hyp_in_process(monkeypatch, capsys, "collect", "minigrid", "--seeds", "0",
+                                          "--out", out, "--random-placements", "20", "--quiet")
+    assert code == 0, stderr
+    assert out.exists() and "CollectRedKey" in stdout
     montage = tmp_path / "montage.png"
-    result = hyp("inspect", str(out), "--montage", str(montage))
-    assert result.returncode == 0, result.stderr
-    assert "hypcli/doormultikey/labeled-v0" in result.stdout
+    code, stdout, stderr = hyp_in_process(monkeypatch, capsys, "inspect", out, "--montage", montage)
+    assert code == 0, stderr
+    assert "hypcli/doormultikey/labeled-v0" in stdout
     assert montage.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert_one_line_error(hyp("collect", "minigrid", "--out", str(out), "--quiet"), "exists", "--force")
+    assert_one_line_error(hyp_in_process(monkeypatch, capsys, "collect", "minigrid", "--out", out,
+                                         "--quiet"), "exists", "--force")
 
 
 @pytest.fixture
-def small_file(tmp_path: Path) -> Path:
+def small_file(tmp_path: Path, monkeypatch, capsys) -> Path:
     out = tmp_path / "d.h5"
-    assert hyp("collect", "minigrid", "--out", str(out), "--random-placements", "0",
-               "--quiet").returncode == 0
+    assert hyp_in_process(monkeypatch, capsys, "collect", "minigrid", "--out", out,
+                          "--random-placements", "0", "--quiet")[0] == 0
     return out
 
 
-def test_bad_files(tmp_path: Path, small_file: Path) -> None:
-    assert_one_line_error(hyp("inspect", str(tmp_path / "absent.h5")), "no such file")
+def test_bad_files(tmp_path: Path, small_file: Path, monkeypatch, capsys) -> None:
+    def inspect(path: Path) -> tuple[int, str, str]:
+        return hyp_in_process(monkeypatch, capsys, "inspect", path)
+
+    assert_one_line_error(inspect(tmp_path / "absent.h5"), "no such file")
     text = tmp_path / "text.h5"
     text.write_text("not hdf5")
-    assert_one_line_error(hyp("inspect", str(text)), "not an HDF5 file")
+    assert_one_line_error(inspect(text), "not an HDF5 file")
     truncated = tmp_path / "truncated.h5"
     truncated.write_bytes(small_file.read_bytes()[:100_000])
-    assert_one_line_error(hyp("inspect", str(truncated)), "truncated.h5")
+    assert_one_line_error(inspect(truncated), "truncated.h5")
     with h5py.File(small_file, "a") as f:
         f.attrs["schema_version"] = 7
-    assert_one_line_error(hyp("inspect", str(small_file)), "schema version 7")
+    assert_one_line_error(inspect(small_file), "schema version 7")
     with h5py.File(small_file, "a") as f:
         f.attrs["schema_version"] = 1
         del f["labels/OpenRedDoor"]
         f["labels/OpenRedDoor"] = [0, 1]
-    assert_one_line_error(hyp("inspect", str(small_file)), "labels/OpenRedDoor has shape")
+    assert_one_line_error(inspect(small_file), "labels/OpenRedDoor has shape")
     with h5py.File(small_file, "a") as f:
         del f["labels/OpenRedDoor"]
         f["labels/OpenRedDoor"] = f["labels/GoToGoal"][()]
         f["labels/FlyToMoon"] = f["labels/GoToGoal"][()]
-    assert_one_line_error(hyp("inspect", str(small_file)), "unknown subgoal 'FlyToMoon'")
+    assert_one_line_error(inspect(small_file), "unknown subgoal 'FlyToMoon'")
 
 
-def test_bad_options() -> None:
-    assert_one_line_error(hyp("collect", "atari"), "atari")
-    assert_one_line_error(hyp("collect", "minigrid", "--seeds", "x"), "seeds")
+def test_bad_options(monkeypatch, capsys) -> None:
+    assert_one_line_error(hyp("collect", "atari"), "atari")  # the real executable's stderr
+    assert_one_line_error(hyp_in_process(monkeypatch, capsys, "collect", "minigrid", "--seeds", "x"),
+                          "seeds")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
