@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -147,39 +146,42 @@ def test_resume_continues_a_finished_run(tmp_path: Path) -> None:
 KILLABLE = """
 import sys
 from pathlib import Path
+import torch
+torch.set_num_threads(1)  # as in the test's own process
 from hypcli.agent import AgentConfig, run_agent
 from hypcli.options import DQNConfig
-run_agent(AgentConfig(method="perfect", out=Path(sys.argv[1]), task_seed=3, grid_size=6, steps=3000, timeout=10,
-                      max_episode_steps=50, checkpoint_every=500, resume=sys.argv[2] == "resume",
+run_agent(AgentConfig(method="perfect", out=Path(sys.argv[1]), task_seed=3, grid_size=6, steps=1200, timeout=10,
+                      max_episode_steps=50, checkpoint_every=400,
                       dqn=DQNConfig(replay_start_size=100, epsilon_decay_steps=500)), show_progress=False)
 """
 
 
 def test_killed_run_resumes_to_the_uninterrupted_records(tmp_path: Path) -> None:
     """SIGKILL after the first periodic checkpoint, then resume: the same records, choices
-    and terminations as a run that was never interrupted."""
-    run = lambda out, mode: [sys.executable, "-c", KILLABLE, str(out), mode]  # noqa: E731
+    and terminations as a run that was never interrupted. Only the killed run needs a process
+    of its own; the uninterrupted run and the resume run here."""
+    def config(out: Path, resume: bool = False) -> AgentConfig:
+        return tiny("perfect", out, steps=1200, checkpoint_every=400, resume=resume)
+
     whole, killed = tmp_path / "whole", tmp_path / "killed"
-    assert subprocess.run(run(whole, "new"), capture_output=True, timeout=900).returncode == 0
-    proc = subprocess.Popen(run(killed, "new"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run_agent(config(whole), show_progress=False)
+    proc = subprocess.Popen([sys.executable, "-c", KILLABLE, str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     while not (killed / "checkpoint" / "agent.pkl").exists() and proc.poll() is None:
         time.sleep(0.01)
     proc.kill()
-    proc.wait()
+    _, stderr = proc.communicate()
+    assert proc.returncode == -9, stderr  # killed while training, not finished or failed
     assert json.loads((killed / "run.json").read_text())["status"] == "training"
-    done = subprocess.run(run(killed, "resume"), capture_output=True, text=True, timeout=900)
-    assert done.returncode == 0, done.stderr
+    run_agent(config(killed, resume=True), show_progress=False)
     assert (killed / "records.json").read_text() == (whole / "records.json").read_text()
     a, b = np.load(killed / "terminations.npz"), np.load(whole / "terminations.npz")
     assert all(np.array_equal(a[k], b[k]) for k in TERMINATION_FIELDS)
 
 
-def hyp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, "COLUMNS": "200"})
+def test_bad_input_one_line_error(tmp_path: Path, monkeypatch, capsys) -> None:
+    from cli_in_process import hyp
 
-
-def test_bad_input_one_line_error(tmp_path: Path) -> None:
     cases = [
         (["run-agent", "--method", "options-galore", "--out", str(tmp_path / "a")], "unknown method"),
         (["run-agent", "--method", "divdis", "--out", str(tmp_path / "b")], "needs --classifiers"),
@@ -189,7 +191,7 @@ def test_bad_input_one_line_error(tmp_path: Path) -> None:
         (["plot", str(tmp_path)], "no `hyp run-agent` outputs"),
     ]
     for args, words in cases:
-        result = hyp(*args)
-        assert result.returncode == 2, (args, result.stderr)
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and words in lines[0], (args, result.stderr)
+        code, _, stderr = hyp(monkeypatch, capsys, *args)
+        assert code == 2, (args, stderr)
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (args, stderr)

@@ -218,13 +218,14 @@ stages:
     (("labeled: {{ref: data}}", "labeled: {{ref: nothing}}"), "ref 'nothing' is not an earlier stage"),
     (("seed: \"{{seed}}\"", "seed: \"{{seed + x}}\""), "unknown name 'x'"),
 ])
-def test_bad_specs_are_one_line_and_exit_2(tmp_path, edit, message) -> None:
+def test_bad_specs_are_one_line_and_exit_2(tmp_path, monkeypatch, capsys, edit, message) -> None:
+    from cli_in_process import hyp
+
     path = _spec_file(tmp_path, tmp_path / "runs", TINY.replace(*edit))
-    result = subprocess.run([sys.executable, "-m", "hypcli", "sweep", str(path), "--dry-run"],
-                            capture_output=True, text=True, cwd=REPO)
-    assert result.returncode == 2
-    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in result.stderr
+    code, _, stderr = hyp(monkeypatch, capsys, "sweep", path, "--dry-run")
+    assert code == 2
+    assert message in stderr and len(stderr.strip().splitlines()) == 1
+    assert "Traceback" not in stderr
 
 
 def test_every_packaged_spec_plans(tmp_path) -> None:
