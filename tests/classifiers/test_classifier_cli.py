@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -17,7 +15,7 @@ import torch
 
 TINY = ["--arch", "small", "--epochs", "1", "--members", "2", "--quiet"]
 sys.path.insert(0, str(Path(__file__).parents[1]))
-from cli_in_process import hyp  # noqa: E402
+from cli_in_process import hyp, hyp_outside_a_test  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -40,15 +38,14 @@ def one_line_error(result: tuple[int, str, str], *words: str) -> None:
 @pytest.fixture(scope="module")
 def cli_run(minigrid_labeled: Path, minigrid_unlabeled: Path,
             tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A divdis run made by the real `hyp` executable in a subprocess."""
+    """A divdis run made by `hyp train-classifiers`."""
     out = tmp_path_factory.mktemp("cli") / "divdis-s0"
-    result = subprocess.run(
-        [sys.executable, "-m", "hypcli", "train-classifiers", "--labeled", str(minigrid_labeled),
-         "--unlabeled", str(minigrid_unlabeled), "--subgoal", "CollectRedKey,GoToGoal",
-         "--method", "divdis", "--seed", "0", "--out", str(out), "--threads", "1", *TINY],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"})
-    assert result.returncode == 0, result.stderr
-    assert "CollectRedKey" in result.stdout and f"wrote {out}" in result.stdout
+    code, stdout, stderr = hyp_outside_a_test(
+        "train-classifiers", "--labeled", minigrid_labeled, "--unlabeled", minigrid_unlabeled,
+        "--subgoal", "CollectRedKey,GoToGoal", "--method", "divdis", "--seed", "0", "--out", out,
+        "--threads", "1", *TINY)
+    assert code == 0, stderr
+    assert "CollectRedKey" in stdout and f"wrote {out}" in stdout
     return out
 
 

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,14 +11,15 @@ from hypcli.options import DQNConfig
 from hypcli.options.train import TrainOptionsConfig, run_train_options
 
 
-def test_train_options_on_a_classifier_run(tmp_path: Path, minigrid_labeled: Path) -> None:
+def test_train_options_on_a_classifier_run(tmp_path: Path, minigrid_labeled: Path, monkeypatch,
+                                           capsys) -> None:
+    from cli_in_process import hyp
+
     run_dir = tmp_path / "cls"
-    result = subprocess.run(
-        [sys.executable, "-m", "hypcli", "train-classifiers", "--labeled", str(minigrid_labeled),
-         "--method", "standard", "--members", "2", "--subgoal", "CollectRedKey,GoToGoal",
-         "--epochs", "1", "--arch", "small", "--threads", "1", "--out", str(run_dir), "--quiet"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"})
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = hyp(monkeypatch, capsys, "train-classifiers", "--labeled", minigrid_labeled,
+                          "--method", "standard", "--members", "2", "--subgoal", "CollectRedKey,GoToGoal",
+                          "--epochs", "1", "--arch", "small", "--threads", "1", "--out", run_dir, "--quiet")
+    assert code == 0, stderr
     out = run_train_options(TrainOptionsConfig(out=tmp_path / "opts", classifiers=run_dir, task_seed=3,
                                                steps=150, timeout=10, eval_episodes=4,
                                                dqn=DQNConfig(replay_start_size=50)), show_progress=False)
