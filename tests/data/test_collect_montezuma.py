@@ -5,9 +5,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -84,22 +81,20 @@ def test_resolve_rooms() -> None:
     assert math.isinf(base_distance(np.array([12]), np.array([0]), np.array([0]))[0])
 
 
-def _hyp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, "COLUMNS": "200"})
+def test_cli(tmp_path: Path, monkeypatch, capsys) -> None:
+    from cli_in_process import hyp
 
-
-def test_cli(tmp_path: Path) -> None:
     out = tmp_path / "r1.h5"
-    ok = _hyp("collect", "montezuma", "--rooms", "1", "--out", str(out), "--offset", "2",
-              "--placement-steps", "1", "--explore-episodes", "1", "--explore-steps", "5", "--quiet")
-    assert ok.returncode == 0, ok.stderr
-    assert "ClimbDownLadder" in ok.stdout and out.exists()
+    code, stdout, stderr = hyp(monkeypatch, capsys, "collect", "montezuma", "--rooms", "1", "--out", out,
+                               "--offset", "2", "--placement-steps", "1", "--explore-episodes", "1",
+                               "--explore-steps", "5", "--quiet")
+    assert code == 0, stderr
+    assert "ClimbDownLadder" in stdout and out.exists()
     for args, words in (((("--rooms", "8")), ("room 8 has no ladder",)),
                         (("--rooms", "25"), ("unknown room 25",)),
                         (("--rooms", "one"), ("cannot read rooms",)),
                         (("--rooms", "1"), ("exists", "--force"))):
-        bad = _hyp("collect", "montezuma", *args, "--out", str(out), "--quiet")
-        assert bad.returncode == 2 and "Traceback" not in bad.stderr
-        lines = bad.stderr.strip().splitlines()
-        assert len(lines) == 1 and all(w in lines[0] for w in words), bad.stderr
+        code, _, stderr = hyp(monkeypatch, capsys, "collect", "montezuma", *args, "--out", out, "--quiet")
+        assert code == 2 and "Traceback" not in stderr
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1 and all(w in lines[0] for w in words), stderr

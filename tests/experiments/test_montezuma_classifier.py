@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -109,17 +108,15 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(tmp_path: Path) -> None:
     assert "minigrid" in message and "montezuma" in message and "\n" not in message
 
 
-def hyp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, "COLUMNS": "200"})
-
-
 @pytest.mark.parametrize("rooms, words", [("1,99", "unknown room 99"), ("1,x", "cannot read rooms")])
-def test_bad_rooms_give_one_line(tmp_path: Path, rooms: str, words: str) -> None:
-    result = hyp("montezuma-classifier", "--rooms", rooms, "--out", str(tmp_path / "r"), "--quiet")
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and words in lines[0], result.stderr
+def test_bad_rooms_give_one_line(tmp_path: Path, monkeypatch, capsys, rooms: str, words: str) -> None:
+    from cli_in_process import hyp
+
+    code, _, stderr = hyp(monkeypatch, capsys, "montezuma-classifier", "--rooms", rooms,
+                          "--out", tmp_path / "r", "--quiet")
+    assert code == 2 and "Traceback" not in stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], stderr
     assert not (tmp_path / "r").exists()
 
 

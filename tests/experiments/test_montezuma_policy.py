@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -149,12 +148,10 @@ def test_resume_redoes_only_missing_cells_and_is_deterministic(tiny_run: Path,
                                                    scale="tiny", executions=5, show_progress=False))
 
 
-def hyp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, "COLUMNS": "200"})
+def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: Path, tmp_path: Path,
+                                                         monkeypatch, capsys) -> None:
+    from cli_in_process import hyp
 
-
-def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: Path, tmp_path: Path) -> None:
     from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
 
     rng = np.random.default_rng(0)
@@ -164,10 +161,11 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: P
     train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
                       TrainingData(frames, labels, ("CollectRedKey",)), minigrid, show_progress=False)
     # given directly as --classifiers
-    result = hyp("montezuma-policy", "--classifiers", str(minigrid), "--out", str(tmp_path / "p"), "--quiet")
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "minigrid" in lines[0] and "montezuma-classifier" in lines[0], result.stderr
+    code, _, stderr = hyp(monkeypatch, capsys, "montezuma-policy", "--classifiers", minigrid,
+                          "--out", tmp_path / "p", "--quiet")
+    assert code == 2 and "Traceback" not in stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "minigrid" in lines[0] and "montezuma-classifier" in lines[0], stderr
     # or as the run behind a cell of a classifier experiment
     copy = tmp_path / "mzc"
     shutil.copytree(classifier_experiment, copy)
@@ -181,15 +179,18 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: P
 
 
 def test_a_damaged_classifier_is_refused_before_anything_is_written(classifier_experiment: Path,
-                                                                     tmp_path: Path) -> None:
+                                                                     tmp_path: Path, monkeypatch,
+                                                                     capsys) -> None:
+    from cli_in_process import hyp
+
     copy = tmp_path / "mzc"
     shutil.copytree(classifier_experiment, copy)
     (copy / "cells" / "n1-divdis-s0" / "classifier" / "model.pt").write_bytes(b"not a model")
-    result = hyp("montezuma-policy", "--classifiers", str(copy), "--out", str(tmp_path / "p"),
-                 "--seeds", "0", "--quiet")
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "model.pt" in lines[0] or "damaged" in lines[0], result.stderr
+    code, _, stderr = hyp(monkeypatch, capsys, "montezuma-policy", "--classifiers", copy,
+                          "--out", tmp_path / "p", "--seeds", "0", "--quiet")
+    assert code == 2 and "Traceback" not in stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "model.pt" in lines[0] or "damaged" in lines[0], stderr
     assert not (tmp_path / "p").exists()
 
 
