@@ -24,19 +24,39 @@ def two_options(env: DoorMultiKeyEnv, learning: str, config: DQNConfig = FAST) -
     return OptionSet(terms, config, 7, GridFrames(env.renderer), 20, learning)
 
 
-@pytest.mark.parametrize("learning,learns", [("intra", True), ("separate", False)])
-def test_an_option_learns_from_steps_another_option_takes(learning: str, learns: bool) -> None:
-    """Only GoToGoal ever runs (acting at random for the first 1500 steps); with intra-option
-    learning CollectRedKey still learns to pick up the key, with separate DQNs it cannot."""
-    import_pfrl().utils.set_random_seed(0)
-    env = DoorMultiKeyEnv(task_seed=0)
-    options = two_options(env, learning)
+def _run_only_go_to_goal(options: OptionSet, env: DoorMultiKeyEnv, steps: int) -> None:
     done = 0
-    while done < 4000:
+    while done < steps:
         env.reset()
         done += options.execute(1, env, env.get_state(), learn=True).steps
+
+
+def test_an_option_learns_from_steps_another_option_takes() -> None:
+    """Only GoToGoal ever runs (acting at random for the first 1500 steps); with intra-option
+    learning CollectRedKey still learns to pick up the key."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=0)
+    options = two_options(env, "intra")
+    _run_only_go_to_goal(options, env, 4000)
     ev = evaluate_option(options.options[0], env, 50, 0.05, np.random.default_rng(0))
-    assert (ev["fired"].mean() >= 0.8) == learns
+    assert ev["fired"].mean() >= 0.8
+
+
+def test_a_separate_dqn_learns_nothing_from_steps_another_option_takes() -> None:
+    """With separate DQNs, GoToGoal's steps (past the replay start, so it updates) reach neither
+    CollectRedKey's replay nor its network: that option stays as it began, which does not pick
+    up the key, however long GoToGoal runs."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=0)
+    options = two_options(env, "separate")
+    collect, go_to_goal = options.learner.agents
+    before = {k: v.clone() for k, v in collect.model.state_dict().items()}
+    _run_only_go_to_goal(options, env, 2 * FAST.replay_start_size)
+    assert len(collect.replay_buffer) == 0 and len(go_to_goal.replay_buffer) >= 2 * FAST.replay_start_size
+    assert go_to_goal.optim_t > 0  # GoToGoal did learn
+    assert all(torch.equal(v, before[k]) for k, v in collect.model.state_dict().items())
+    ev = evaluate_option(options.options[0], env, 50, 0.05, np.random.default_rng(0))
+    assert ev["fired"].mean() < 0.8
 
 
 def test_td_errors_follow_the_intra_option_target() -> None:
