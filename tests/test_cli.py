@@ -100,22 +100,22 @@ def test_bad_options(monkeypatch, capsys) -> None:
                           "seeds")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
-def test_interrupted_collection_leaves_no_file(tmp_path: Path, sig: signal.Signals) -> None:
+def test_interrupted_collection_leaves_no_file(tmp_path: Path) -> None:
+    """Ctrl-C while the file is being written: no file, no temp file, no traceback (SIGKILL,
+    which leaves a temp file for the next write to remove: tests/test_probe.py)."""
     out = tmp_path / "big.h5"
     proc = subprocess.Popen([sys.executable, "-m", "hypcli", "collect", "minigrid", "--seeds", "0-9",
                              "--random-placements", "3000", "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and not list(tmp_path.glob("big.h5.tmp-*")):
+    deadline = time.time() + 600  # generous: a loaded machine takes a minute to start it
+    while time.time() < deadline and proc.poll() is None and not list(tmp_path.glob("big.h5.tmp-*")):
         time.sleep(0.05)  # wait until the file is being written
-    proc.send_signal(sig)
-    _, stderr = proc.communicate(timeout=60)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=600)
     assert proc.returncode != 0
     assert not out.exists()
-    if sig == signal.SIGINT:
-        assert "Traceback" not in stderr
-        assert list(tmp_path.iterdir()) == [], "a clean interrupt removes its temp file"
+    assert "Traceback" not in stderr
+    assert list(tmp_path.iterdir()) == [], "a clean interrupt removes its temp file"
 
 
 def test_help_reads_at_80_columns() -> None:

@@ -255,15 +255,18 @@ def test_second_writer_of_an_output_refuses(tmp_path: Path, monkeypatch, capsys)
 
 def test_killed_collection_temp_is_removed_by_the_next_write(tmp_path: Path, monkeypatch,
                                                              capsys) -> None:
+    """SIGKILL while the file is being written: no final file, only a temp one, which the next
+    write to that path removes (SIGINT, which cleans up itself: tests/test_cli.py)."""
     out = tmp_path / "big.h5"
     proc = subprocess.Popen([sys.executable, "-m", "hypcli", "collect", "minigrid", "--seeds",
                              "0-9", "--random-placements", "3000", "--out", str(out), "--quiet"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
-    while time.time() < deadline and not list(tmp_path.glob("big.h5.tmp-*")):
+    deadline = time.time() + 600  # generous: a loaded machine takes a minute to start it
+    while time.time() < deadline and proc.poll() is None and not list(tmp_path.glob("big.h5.tmp-*")):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    assert proc.returncode == -signal.SIGKILL and not out.exists()
     assert list(tmp_path.glob("big.h5.tmp-*")), "the kill left a temp file behind"
     code, _, stderr = hyp(monkeypatch, capsys, "collect", "minigrid", "--out", out,
                           "--random-placements", "0", "--quiet")

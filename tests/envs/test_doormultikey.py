@@ -120,6 +120,6 @@ def test_import_hypcli_registers_the_env() -> None:
 
     code = ("import gymnasium as gym, hypcli; env = gym.make('hypcli/DoorMultiKey-v0', task_seed=3); "
             "obs, _ = env.reset(); print(type(env.unwrapped).__name__, getattr(obs, 'shape', None))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("DoorMultiKeyEnv")

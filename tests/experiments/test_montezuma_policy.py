@@ -242,7 +242,7 @@ def test_killed_force_leaves_the_old_run_byte_identical(tiny_run: Path, classifi
                              str(classifier_experiment), "--out", str(tiny_run), "--scale", "paper",
                              "--steps", "400", "--executions", "2", "--force", "--quiet"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
+    deadline = time.time() + 600  # generous: a loaded machine takes a minute to start it
     while not list(tiny_run.parent.glob("run.tmp-*/.sweep/cells/*.started.json")) \
             and time.time() < deadline:
         assert proc.poll() is None, "the forced run ended before it was killed"

@@ -115,8 +115,8 @@ def test_killed_sweep_resumes_without_rerunning_finished_cells(local_ray, tmp_pa
                              "--address", local_ray], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     markers = runs / ".sweep" / "cells"
-    deadline = time.time() + 60
-    while time.time() < deadline and not list(markers.glob("*.done.json")):
+    deadline = time.time() + 600  # a generous bound: on a loaded machine the start alone takes a minute
+    while time.time() < deadline and proc.poll() is None and not list(markers.glob("*.done.json")):
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
