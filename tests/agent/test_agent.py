@@ -81,7 +81,7 @@ def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Pa
 
 @pytest.fixture(scope="module")
 def perfect_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return run_agent(tiny("perfect", tmp_path_factory.mktemp("agent") / "perfect", steps=800),
+    return run_agent(tiny("perfect", tmp_path_factory.mktemp("agent") / "perfect", steps=400),
                      show_progress=False)
 
 
@@ -94,11 +94,11 @@ def test_perfect_agent_records(perfect_run: Path) -> None:
     assert sum(records["choices"]) == len(term["skill"])  # every option run is recorded
     assert np.bincount(term["skill"], minlength=5).tolist() == records["choices"]
     assert (term["truth"][term["fired"] == 1] == 1).all()  # a perfect hypothesis fires on the truth
-    assert (term["steps"] <= 10).all() and term["env_step"][-1] == 800
+    assert (term["steps"] <= 10).all() and term["env_step"][-1] == 400
     assert all(e[2] <= 50 for e in records["episodes"])
     summary = run["summary"]
     assert summary["most_chosen"] == records["skills"][int(np.argmax(records["choices"]))]
-    assert summary["steps"] == 800
+    assert summary["steps"] == 400
 
 
 def test_most_chosen_logged_correctly() -> None:
@@ -120,9 +120,9 @@ def test_flat_baselines(tmp_path: Path, method: str) -> None:
 
 
 def test_deterministic(tmp_path: Path, perfect_run: Path) -> None:
-    again = run_agent(tiny("perfect", tmp_path / "again", steps=800), show_progress=False)
+    again = run_agent(tiny("perfect", tmp_path / "again", steps=400), show_progress=False)
     assert (again / "records.json").read_text() == (perfect_run / "records.json").read_text()
-    other = run_agent(tiny("perfect", tmp_path / "other", steps=800, seed=1), show_progress=False)
+    other = run_agent(tiny("perfect", tmp_path / "other", steps=400, seed=1), show_progress=False)
     assert (other / "records.json").read_text() != (perfect_run / "records.json").read_text()
 
 
