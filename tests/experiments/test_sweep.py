@@ -118,8 +118,8 @@ def test_killed_sweep_resumes_without_rerunning_finished_cells(local_ray, tmp_pa
                              "--address", local_ray], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     markers = runs / ".sweep" / "cells"
-    deadline = time.time() + 60
-    while time.time() < deadline and not list(markers.glob("*.done.json")):
+    deadline = time.time() + 600  # a generous bound: on a loaded machine the start alone takes a minute
+    while time.time() < deadline and proc.poll() is None and not list(markers.glob("*.done.json")):
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
@@ -221,13 +221,14 @@ stages:
     (("labeled: {{ref: data}}", "labeled: {{ref: nothing}}"), "ref 'nothing' is not an earlier stage"),
     (("seed: \"{{seed}}\"", "seed: \"{{seed + x}}\""), "unknown name 'x'"),
 ])
-def test_bad_specs_are_one_line_and_exit_2(tmp_path, edit, message) -> None:
+def test_bad_specs_are_one_line_and_exit_2(tmp_path, monkeypatch, capsys, edit, message) -> None:
+    from cli_in_process import hyp
+
     path = _spec_file(tmp_path, tmp_path / "runs", TINY.replace(*edit))
-    result = subprocess.run([sys.executable, "-m", "hypcli", "sweep", str(path), "--dry-run"],
-                            capture_output=True, text=True, cwd=REPO)
-    assert result.returncode == 2
-    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in result.stderr
+    code, _, stderr = hyp(monkeypatch, capsys, "sweep", path, "--dry-run")
+    assert code == 2
+    assert message in stderr and len(stderr.strip().splitlines()) == 1
+    assert "Traceback" not in stderr
 
 
 def test_every_packaged_spec_plans(tmp_path) -> None:
