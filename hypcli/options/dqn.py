@@ -148,13 +148,6 @@ def lazy_greedy_dqn_class() -> type:
     return LazyGreedyDQN
 
 
-def __getattr__(name: str) -> type:
-    """`LazyGreedyDQN` as a module attribute, built on first use, so that pickle finds it."""
-    if name == "LazyGreedyDQN":
-        return lazy_greedy_dqn_class()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
     """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
     states that `frames` turns into the network's input."""
@@ -223,20 +216,6 @@ class RewardHeldEpsilonGreedy:
     def select_action(self, t: int, greedy_action_func: Callable[[], int], action_value: Any = None) -> int:
         self.epsilon = self.compute_epsilon(t)
         return self.random_action_func() if np.random.rand() < self.epsilon else greedy_action_func()
-
-
-def rewarded_steps(explorers: list) -> list[tuple[int | None, int]]:
-    """Each explorer's step where its decay started (None: not yet, or pfrl's decay) and its
-    reward count, for snapshots."""
-    return [(getattr(e, "rewarded_at", None), getattr(e, "rewards", 0)) for e in explorers]
-
-
-def set_rewarded_steps(explorers: list, saved: list) -> None:
-    """Put back what `rewarded_steps` saved (or, from older snapshots, the step alone)."""
-    for explorer, entry in zip(explorers, saved):
-        if isinstance(explorer, RewardHeldEpsilonGreedy):
-            step, rewards = entry if isinstance(entry, (tuple, list)) else (entry, int(entry is not None))
-            explorer.rewarded_at, explorer.rewards = step, rewards
 
 
 def epsilon_greedy(config: DQNConfig, n_actions: int):

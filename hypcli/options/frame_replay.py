@@ -16,7 +16,6 @@ next append or sample, so a sampled batch never reads a recycled frame.
 
 from __future__ import annotations
 
-import pickle
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -80,14 +79,6 @@ class FrameStore:
                              f"stored frames {self.oldest}..{self.next_id - 1}")
         return self.frames[(ids[:, None] + self._offsets) % self.capacity]
 
-    def restore(self, saved: FrameStore) -> None:
-        """Take over the frames and ids of a saved store of the same geometry, in place."""
-        if (saved.capacity, saved.stack, saved.frame_shape) != (self.capacity, self.stack, self.frame_shape):
-            raise ValueError(f"a saved store of {saved.capacity} {saved.frame_shape} frames does not "
-                             f"fit one of {self.capacity} {self.frame_shape} frames")
-        self.frames[...] = saved.frames
-        self.next_id = saved.next_id
-
     @property
     def nbytes(self) -> int:
         return int(self.frames.nbytes)
@@ -140,15 +131,3 @@ class FrameReplayBuffer(_pfrl.replay_buffers.PrioritizedReplayBuffer):
         """pfrl `batch_states`: handles -> a (N, stack, H, W) uint8 tensor. `phi` is not
         applied (handles are not observations; the network scales the pixels)."""
         return torch.from_numpy(self.frames.stacks(states)).to(device)
-
-    def save(self, filename: str) -> None:
-        with open(filename, "wb") as f:
-            pickle.dump({"memory": self.memory, "frames": self.frames}, f)
-
-    def load(self, filename: str) -> None:
-        """Load a saved replay; its frames are copied into this buffer's store, which an env
-        may share."""
-        with open(filename, "rb") as f:
-            record = pickle.load(f)
-        self.memory = record["memory"]
-        self.frames.restore(record["frames"])

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -31,11 +30,12 @@ from torch import nn
 
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
+from hypcli.options.checkpoint import (TorchState, dqn_state, explorer_state, load_dqn_state,
+                                       load_explorer_state, load_replay_state, replay_state)
 from hypcli.options.dqn import (DQNConfig, act_exploring, check_update_intervals, epsilon_greedy, make_dqn,
-                                random_branch, reward_explorer, rewarded_steps, set_rewarded_steps)
+                                random_branch, reward_explorer)
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
-from hypcli.options.pfrl_util import load_sampling, save_sampling
 from hypcli.options.priority_tree import prioritized_replay
 
 LEARNING = ("intra", "separate")
@@ -51,9 +51,9 @@ class OptionLearner(Protocol):
     def observe(self, index: int, state: np.ndarray, action: int, next_state: np.ndarray,
                 holds: np.ndarray, fires: np.ndarray, bonus: float, terminated: bool, cut: bool) -> None: ...
 
-    def save(self, directory: Path) -> None: ...
+    def state(self) -> dict: ...
 
-    def load(self, directory: Path) -> None: ...
+    def load_state(self, state: dict) -> None: ...
 
 
 class SeparateDQNs:
@@ -77,19 +77,15 @@ class SeparateDQNs:
         if fires[index]:
             reward_explorer(agent.explorer, agent.t)
 
-    def save(self, directory: Path) -> None:
-        """pfrl's snapshots, with what they leave out: the replay's sampling state and the step
-        of each option's first reward."""
-        for i, agent in enumerate(self.agents):
-            agent.save_snapshot(str(directory / str(i)))
-            save_sampling(agent.replay_buffer, directory / str(i) / "replay_sampling.pkl")
-        torch.save(rewarded_steps([a.explorer for a in self.agents]), directory / "rewarded_at.pt")
+    def state(self) -> dict:
+        """Every option's DQN as plain data (`hypcli.options.checkpoint.dqn_state`)."""
+        return {"agents": [dqn_state(agent) for agent in self.agents]}
 
-    def load(self, directory: Path) -> None:
-        for i, agent in enumerate(self.agents):
-            agent.load_snapshot(str(directory / str(i)))
-            load_sampling(agent.replay_buffer, directory / str(i) / "replay_sampling.pkl")
-        set_rewarded_steps([a.explorer for a in self.agents], torch.load(directory / "rewarded_at.pt"))
+    def load_state(self, state: dict) -> None:
+        if len(state["agents"]) != len(self.agents):
+            raise HypError(f"the snapshot holds {len(state['agents'])} options, not {len(self.agents)}")
+        for agent, saved in zip(self.agents, state["agents"]):
+            load_dqn_state(agent, saved)
 
 
 class MultiHeadQ(nn.Module):
@@ -193,26 +189,23 @@ class IntraOptionDQN:
         loss.backward()
         self.optimizer.step()
 
-    def save(self, directory: Path) -> None:
-        directory.mkdir(parents=True, exist_ok=True)
-        torch.save({"model": self.model.state_dict(), "target": self.target.state_dict(),
-                    "optimizer": self.optimizer.state_dict(), "option_steps": self.option_steps,
-                    "transitions": self.transitions, "rewarded_at": rewarded_steps(self.explorers)},
-                   directory / "intra.pt")
-        self.replay.save(str(directory / "replay.pkl"))
-        save_sampling(self.replay, directory / "replay_sampling.pkl")
+    def state(self) -> dict:
+        """Networks, optimizer, step counts, explorers and the shared replay, as plain data."""
+        return {"model": TorchState(self.model.state_dict()), "target": TorchState(self.target.state_dict()),
+                "optimizer": TorchState(self.optimizer.state_dict()), "option_steps": self.option_steps,
+                "transitions": self.transitions, "explorers": [explorer_state(e) for e in self.explorers],
+                "replay": replay_state(self.replay)}
 
-    def load(self, directory: Path) -> None:
-        saved = torch.load(directory / "intra.pt", weights_only=False)
-        if saved["option_steps"].shape != self.option_steps.shape:
-            raise HypError(f"{directory} holds {len(saved['option_steps'])} options, not {self.n_options}")
-        self.model.load_state_dict(saved["model"])
-        self.target.load_state_dict(saved["target"])
-        self.optimizer.load_state_dict(saved["optimizer"])
-        self.option_steps, self.transitions = saved["option_steps"], int(saved["transitions"])
-        set_rewarded_steps(self.explorers, saved["rewarded_at"])
-        self.replay.load(str(directory / "replay.pkl"))
-        load_sampling(self.replay, directory / "replay_sampling.pkl")
+    def load_state(self, state: dict) -> None:
+        if state["option_steps"].shape != self.option_steps.shape:
+            raise HypError(f"the snapshot holds {len(state['option_steps'])} options, not {self.n_options}")
+        self.model.load_state_dict(state["model"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.option_steps, self.transitions = state["option_steps"].copy(), state["transitions"]
+        for explorer, saved in zip(self.explorers, state["explorers"]):
+            load_explorer_state(explorer, saved)
+        load_replay_state(self.replay, state["replay"])
 
 
 def make_learner(learning: str, config: DQNConfig, n_options: int, n_actions: int, frames: Frames) -> OptionLearner:

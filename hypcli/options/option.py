@@ -9,7 +9,6 @@ frames (`hypcli.options.frames`).
 from __future__ import annotations
 
 import json
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,12 +18,17 @@ import numpy as np
 
 from hypcli.atomic import atomic_path
 from hypcli.errors import HypError
+from hypcli.options.checkpoint import (byte_keys_state, frontier_state, load_byte_keys, load_frontier_state,
+                                       read_archive, write_archive)
 from hypcli.options.dqn import DQNConfig, frontier_exploration
-from hypcli.options.exploration import FrontierExploration, count_key
+from hypcli.options.exploration import count_key
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.learning import make_learner
 from hypcli.options.termination import Termination
 from hypcli.progress import OnProgress
+
+SNAPSHOT, SNAPSHOT_KIND = "options.zip", "options"
+"""The file of an options snapshot, beside `options.json`, and what its archive says it holds."""
 
 
 class OptionEnv(Protocol):
@@ -132,16 +136,29 @@ class OptionSet:
         self.visits[key] = n + 1
         return self.count_bonus / float(np.sqrt(n + 1))
 
+    def state(self) -> dict:
+        """The learner's state, the visit counts and the frontier explorer's table, as plain data
+        (`hypcli.options.checkpoint`)."""
+        return {"learner": self.learner.state(), "visits": byte_keys_state(self.visits),
+                "explorer": frontier_state(self.exploration.explorer) if self.exploration is not None else None}
+
+    def load_state(self, state: dict) -> None:
+        """Put `state()` back into an option set built with the same settings."""
+        if (state["explorer"] is None) != (self.exploration is None):
+            raise HypError("the saved options explored otherwise than these (frontier or uniform); "
+                           "give the exploration they were trained with")
+        self.learner.load_state(state["learner"])
+        self.visits = load_byte_keys(state["visits"])
+        if self.exploration is not None:
+            load_frontier_state(self.exploration.explorer, state["explorer"])
+
     def save(self, directory: Path, env_steps: int = 0) -> None:
-        """The learner's full snapshot (weights, optimizer, step counts, replay), the visit
-        counts and `options.json`, which names the options, their learner and the env steps
-        spent training them."""
+        """`options.json`, which names the options, their learner and the env steps spent
+        training them, and `SNAPSHOT`, their full state (weights, optimizer, step counts,
+        explorers, replay, visit counts)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        self.learner.save(directory)
-        with atomic_path(directory / "visits.pkl") as tmp, open(tmp, "wb") as fh:
-            pickle.dump({"visits": self.visits,
-                         "explorer": self.exploration.explorer if self.exploration is not None else None}, fh)
+        write_archive(directory / SNAPSHOT, SNAPSHOT_KIND, self.state())
         index = {"learning": self.learning, "env_steps": env_steps, "timeout": self.timeout,
                  "options": [{"index": i, "name": o.name, "subgoal": o.termination.subgoal}
                              for i, o in enumerate(self.options)]}
@@ -170,11 +187,10 @@ class OptionSet:
             raise HypError(f"the options in {directory} were trained with timeout "
                            f"{index.get('timeout')}, not {self.timeout}; pass --timeout "
                            f"{index.get('timeout')}")
-        self.learner.load(directory)
-        with open(directory / "visits.pkl", "rb") as fh:
-            counts = pickle.load(fh)
-        self.visits, explorer = counts["visits"], counts["explorer"]
-        self.exploration = FrontierExploration(explorer, self.count_over) if explorer is not None else None
+        if not (directory / SNAPSHOT).is_file():
+            raise HypError(f"{directory} holds options in an older snapshot format (no {SNAPSHOT}); "
+                           "train them again with `hyp train-options`")
+        self.load_state(read_archive(directory / SNAPSHOT, SNAPSHOT_KIND))
         return int(index["env_steps"])
 
 

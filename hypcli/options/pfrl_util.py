@@ -7,20 +7,15 @@ inside pfrl's `batch_states` hook, on the way into the network.
 
 from __future__ import annotations
 
-import collections
 import contextlib
-import functools
 import io
-import pickle
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 import torch
 
-from hypcli.atomic import atomic_path
 from hypcli.envs.render import LayoutRenderer
 
 
@@ -32,29 +27,8 @@ def import_pfrl() -> ModuleType:
 
 
 def identity(x: Any) -> Any:
-    """pfrl's default `phi` is a lambda, which cannot be pickled into a checkpoint."""
+    """The observation as it is: pfrl's `phi` for agents that observe compact states."""
     return x
-
-
-def picklable_replay(replay: Any) -> Any:
-    """pfrl's replay buffers keep their unfinished n-step transitions in a defaultdict built
-    with a lambda, which cannot be pickled into a checkpoint; give it a picklable factory."""
-    factory = functools.partial(collections.deque, [], maxlen=replay.num_steps)
-    replay.last_n_transitions = collections.defaultdict(factory, replay.last_n_transitions)
-    return replay
-
-
-def save_sampling(replay: Any, path: Path) -> None:
-    """A prioritized buffer's importance-sampling exponent beta, which pfrl's `save` leaves out
-    (it pickles the memory alone): a buffer loaded without it restarts beta at beta0, and a
-    resumed run's updates differ from the uninterrupted run's."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        pickle.dump({"beta": replay.beta} if hasattr(replay, "beta") else {}, fh)
-
-
-def load_sampling(replay: Any, path: Path) -> None:
-    with open(path, "rb") as fh:
-        replay.__dict__.update(pickle.load(fh))
 
 
 class RenderStates:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from hypcli.options.pfrl_util import import_pfrl, picklable_replay
+from hypcli.options.pfrl_util import import_pfrl
 
 import_pfrl()
 from pfrl.utils.random import sample_n_k  # noqa: E402
@@ -265,5 +265,5 @@ def fast_memory(replay: Any) -> Any:
 
 
 def prioritized_replay(capacity: int) -> Any:
-    """pfrl's `PrioritizedReplayBuffer` with default settings, on a `PriorityBuffer`, picklable."""
-    return picklable_replay(fast_memory(import_pfrl().replay_buffers.PrioritizedReplayBuffer(capacity=capacity)))
+    """pfrl's `PrioritizedReplayBuffer` with default settings, on a `PriorityBuffer`."""
+    return fast_memory(import_pfrl().replay_buffers.PrioritizedReplayBuffer(capacity=capacity))

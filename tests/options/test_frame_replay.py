@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from hypcli.options.checkpoint import load_replay_state, read_archive, replay_state, write_archive
 from hypcli.options.frame_replay import FrameReplayBuffer, FrameStore
 from hypcli.options.pfrl_util import import_pfrl
 
@@ -118,8 +119,14 @@ def test_pfrl_dqn_trains_on_handles(tmp_path) -> None:
         handle = replay.frames.advance(stack)
         agent.observe(handle, 1.0, False, t == 59)
     assert agent.optim_t > 0 and len(replay) == 60
-    replay.save(str(tmp_path / "replay.pkl"))
+    write_archive(tmp_path / "replay.zip", "replay", replay_state(replay))
     other = FrameReplayBuffer(capacity=200)
-    other.load(str(tmp_path / "replay.pkl"))
+    load_replay_state(other, read_archive(tmp_path / "replay.zip", "replay"))
     assert len(other) == 60 and other.frames.next_id == replay.frames.next_id
     np.testing.assert_array_equal(other.frames.stacks([handle]), replay.frames.stacks([handle]))
+    np.random.seed(5)
+    want = replay.sample(8)
+    np.random.seed(5)
+    got = other.sample(8)  # the same transitions, probabilities and weights (beta came back)
+    assert [e[0]["state"] for e in got] == [e[0]["state"] for e in want]
+    assert [e[0]["weight"] for e in got] == [e[0]["weight"] for e in want]

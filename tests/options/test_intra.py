@@ -190,23 +190,21 @@ def test_epsilon_from_reward_holds_until_the_first_reward() -> None:
 def test_epsilon_rewards_starts_the_decay_at_that_reward() -> None:
     """With `epsilon_rewards=3` the third reward starts the decay, for the options' explorers as
     built from the config; a snapshot keeps the count, so a resumed explorer goes on counting."""
-    from hypcli.options.dqn import epsilon_greedy, rewarded_steps, set_rewarded_steps
+    from hypcli.options.checkpoint import explorer_state, load_explorer_state
+    from hypcli.options.dqn import epsilon_greedy
 
     held = epsilon_greedy(DQNConfig(epsilon_decay_steps=10, epsilon_end=0.0, epsilon_rewards=3), 4)
     held.rewarded(2)
     held.rewarded(4)
     assert held.rewarded_at is None and held.compute_epsilon(9) == 1.0
-    saved = rewarded_steps([held])
-    assert saved == [(None, 2)]
+    saved = explorer_state(held)
+    assert saved == {"epsilon": 1.0, "rewards": 2, "rewarded_at": None}
     fresh = epsilon_greedy(DQNConfig(epsilon_decay_steps=10, epsilon_end=0.0, epsilon_rewards=3), 4)
-    set_rewarded_steps([fresh], saved)
+    load_explorer_state(fresh, saved)
     fresh.rewarded(6)
     held.rewarded(6)
     assert fresh.rewarded_at == held.rewarded_at == 6
     assert fresh.compute_epsilon(11) == pytest.approx(0.5) and fresh.compute_epsilon(17) == 0.0
-    old_snapshot = epsilon_greedy(DQNConfig(), 4)  # older snapshots saved the step alone
-    set_rewarded_steps([old_snapshot], [5])
-    assert (old_snapshot.rewarded_at, old_snapshot.rewards) == (5, 1)
     with pytest.raises(HypError, match="epsilon_rewards must be an integer >= 1, not 0"):
         DQNConfig(epsilon_rewards=0)
 
