@@ -85,7 +85,7 @@ def probe(minigrid_labeled: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     (paths["badckpt"] / "checkpoints" / "last.pt").write_text("not a checkpoint\n")
     agent = tiny_agent(paths["agents"] / "perfect")
     for name, damage in (("norun", lambda p: (p / "run.json").unlink()),
-                         ("badsnapshot", lambda p: (p / "checkpoint" / "agent.pkl").write_text("garbage"))):
+                         ("badsnapshot", lambda p: (p / "checkpoint" / "agent.zip").write_text("garbage"))):
         paths[name] = Path(shutil.copytree(agent, root / name))
         damage(paths[name])
     badplot = root / "badplot" / "perfect"

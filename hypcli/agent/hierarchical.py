@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import pickle
-import random
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -41,6 +39,10 @@ from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import predicate_table
 from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
+from hypcli.options.checkpoint import (byte_keys_state, dqn_state, frontier_state, generator_state,
+                                       load_byte_keys, load_dqn_state, load_frontier_state,
+                                       load_generator_state, load_ppo_state, load_rng_state, ppo_state,
+                                       read_archive, rng_state, write_archive)
 from hypcli.options.doormultikey import N_ACTIONS, load_terminations, make_options
 from hypcli.options.dqn import DQNConfig, act_exploring, frontier_exploration, make_dqn, reward_explorer
 from hypcli.options.frames import GridFrames
@@ -52,6 +54,7 @@ from hypcli.options.pfrl_util import FrameNormalizer, RenderMaskedStates, identi
 from hypcli.progress import progress_bar
 from hypcli.provenance import NEUTRAL, jsonable
 from hypcli.runfolder import RunFolder, loading
+from hypcli.settings import build
 from hypcli.validation import Count, Fraction, NonNegative, Positive, Range, Seed, check, one_of
 
 METHODS = ("perfect", "cnn", "standard", "divdis", "planted", "flat-dqn", "flat-ppo")
@@ -244,9 +247,6 @@ TERMINATION_FIELDS = ("skill", "x", "y", "fired", "truth", "steps", "env_step")
 class HierarchicalAgent:
     """A controller (pfrl PPO, or DQN for flat-dqn) over skills (options or primitive actions)."""
 
-    planted: dict[str, Any] | None = None  # class defaults, so agents checkpointed before these
-    bandit: MemberBandit | None = None     # existed resume as they ran
-
     def __init__(self, config: AgentConfig, env: DoorMultiKeyEnv) -> None:
         self.config, self.env = config, env
         renderer = env.renderer
@@ -377,28 +377,95 @@ class HierarchicalAgent:
             save_visited(folder, self.env.visits, self.options.terminations)
 
 
-CHECKPOINT = "agent.pkl"
-"""The whole agent (controller, options and their replay, env, records) and the RNG states."""
+CHECKPOINT, CHECKPOINT_KIND = "agent.zip", "run-agent"
+"""The agent as plain data (`hypcli.options.checkpoint`): its config, controller, options and
+their replay, env, records and the RNG states; and what the archive says it holds."""
+OLD_CHECKPOINT = "agent.pkl"
+"""Where checkpoints were pickled whole before; this hypcli does not read them."""
+
+
+def agent_state(agent: HierarchicalAgent) -> dict[str, Any]:
+    """Everything a resumed run needs that its config does not rebuild, between two decisions."""
+    env, rec, bandit = agent.env, agent.records, agent.bandit
+    if agent.config.method == "flat-dqn":
+        controller = dqn_state(agent.controller)
+    else:
+        controller = ppo_state(agent.controller)
+    return {
+        "config": jsonable(agent.config), "step": agent.step, "pretrain_steps": agent.pretrain_steps,
+        "state": agent.state, "episode": list(agent.episode) if agent.state is not None else None,
+        "records": {"episodes": [list(e) for e in rec.episodes], "choices": rec.choices,
+                    "terminations": np.array(rec.terminations, dtype=np.int64).reshape(-1, len(TERMINATION_FIELDS))},
+        "env": {"np_random": generator_state(env.np_random), "step_count": int(env.step_count),
+                "visits": byte_keys_state(env.visits) if isinstance(env, VisitCountingEnv) else None},
+        "controller": controller,
+        "exploration": frontier_state(agent.exploration.explorer) if agent.exploration is not None else None,
+        "options": agent.options.state() if agent.options is not None else None,
+        "bandit": None if bandit is None else {
+            "successes": bandit.successes, "failures": bandit.failures, "rng": generator_state(bandit.rng),
+            "pending": [[member, fired] for member, fired in bandit.pending]},
+        "rng": rng_state()}
+
+
+def load_agent_state(agent: HierarchicalAgent, saved: dict[str, Any]) -> None:
+    """Put `agent_state` back into an agent freshly built from the same config, the global RNGs
+    included."""
+    env, rec = agent.env, agent.records
+    agent.step, agent.pretrain_steps = saved["step"], saved["pretrain_steps"]
+    rec.episodes = [tuple(e) for e in saved["records"]["episodes"]]
+    rec.choices = saved["records"]["choices"].copy()
+    rec.terminations = [tuple(row) for row in saved["records"]["terminations"].tolist()]
+    if saved["state"] is not None:  # checkpointed mid-episode (Ctrl-C): put the task where it was
+        env.set_state(saved["state"])
+    env.step_count = saved["env"]["step_count"]
+    load_generator_state(env.np_random, saved["env"]["np_random"])
+    if saved["env"]["visits"] is not None:
+        env.visits = load_byte_keys(saved["env"]["visits"])
+    if agent.config.method == "flat-dqn":
+        load_dqn_state(agent.controller, saved["controller"])
+    else:
+        load_ppo_state(agent.controller, saved["controller"])
+    if agent.exploration is not None:
+        load_frontier_state(agent.exploration.explorer, saved["exploration"])
+    if agent.options is not None:
+        agent.options.load_state(saved["options"])
+    if agent.bandit is not None:
+        bandit, b = agent.bandit, saved["bandit"]
+        bandit.successes, bandit.failures = b["successes"].copy(), b["failures"].copy()
+        load_generator_state(bandit.rng, b["rng"])
+        bandit.pending = [(int(member), bool(fired)) for member, fired in b["pending"]]
+    agent.state = saved["state"]
+    if agent.state is not None:
+        agent.episode = list(saved["episode"])
+        agent.obs = agent.observation(agent.state)
+    load_rng_state(saved["rng"])
+
+
+def make_env(config: AgentConfig) -> VisitCountingEnv:
+    """The task of an agent run, reset to its seed."""
+    env = VisitCountingEnv(task_seed=config.task_seed, size=config.grid_size,
+                           max_steps=config.max_episode_steps, random_start=config.random_start)
+    env.reset(seed=config.task_seed)
+    return env
 
 
 def save_checkpoint(agent: HierarchicalAgent, folder: Path) -> None:
-    """Pickle the agent with numpy's, torch's and Python's RNG states, atomically."""
-    rng = {"numpy": np.random.get_state(), "torch": torch.get_rng_state(), "python": random.getstate()}
+    """Write the agent's state (`agent_state`) to `checkpoint/agent.zip` atomically, and its records."""
     (folder / "checkpoint").mkdir(parents=True, exist_ok=True)
-    with atomic_path(folder / "checkpoint" / CHECKPOINT) as tmp:
-        with open(tmp, "wb") as fh:
-            pickle.dump({"agent": agent, "rng": rng}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    write_archive(folder / "checkpoint" / CHECKPOINT, CHECKPOINT_KIND, agent_state(agent))
     agent.save_records(folder)
 
 
 def load_checkpoint(folder: Path) -> HierarchicalAgent:
-    """The agent of `save_checkpoint`, with the RNGs put back where they were."""
-    with open(folder / "checkpoint" / CHECKPOINT, "rb") as fh:
-        saved = pickle.load(fh)
-    np.random.set_state(saved["rng"]["numpy"])
-    torch.set_rng_state(saved["rng"]["torch"])
-    random.setstate(saved["rng"]["python"])
-    return saved["agent"]
+    """The agent of `save_checkpoint`, built afresh from its config, with the RNGs put back where
+    they were. Its classifier run (if any) must still be where the run was started from; its
+    pretrained options (--options) need not be, their state is in the checkpoint."""
+    saved = read_archive(folder / "checkpoint" / CHECKPOINT, CHECKPOINT_KIND)
+    config = build(AgentConfig, saved["config"], f"{folder / 'checkpoint' / CHECKPOINT}: config")
+    agent = HierarchicalAgent(replace(config, options_dir=None), make_env(config))
+    agent.config = config
+    load_agent_state(agent, saved)
+    return agent
 
 
 def summarize(records: Records, steps: int) -> dict[str, Any]:
@@ -465,6 +532,9 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
         out = run.out
         with loading(out, "a `hyp run-agent` output"):
             check_same_settings(run.record["config"], jsonable(config), out)
+        if (out / "checkpoint" / OLD_CHECKPOINT).is_file() and not (out / "checkpoint" / CHECKPOINT).is_file():
+            raise HypError(f"cannot resume: {out} holds a checkpoint of an older hypcli ({OLD_CHECKPOINT}), "
+                           "which this one does not read; start the run again with --force")
         if (out / "checkpoint" / CHECKPOINT).is_file():
             with loading(out, "a `hyp run-agent` checkpoint"):
                 agent = load_checkpoint(out)
@@ -481,9 +551,7 @@ def run_agent(config: AgentConfig, show_progress: bool = True) -> Path:
     RunFolder(config.out, FORMAT, VERSION, WHAT).check_new(config.force, resumable=True)
     pfrl = import_pfrl()
     pfrl.utils.set_random_seed(config.seed)
-    env = VisitCountingEnv(task_seed=config.task_seed, size=config.grid_size,
-                           max_steps=config.max_episode_steps, random_start=config.random_start)
-    env.reset(seed=config.task_seed)
+    env = make_env(config)
     with loading(config.options_dir, "a `hyp train-options` output") \
             if config.options_dir is not None else contextlib.nullcontext():
         agent = HierarchicalAgent(config, env)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
-from hypcli.agent.hierarchical import TERMINATION_FIELDS
+from hypcli.agent.hierarchical import CHECKPOINT, TERMINATION_FIELDS
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
@@ -162,7 +162,7 @@ def test_killed_run_resumes_to_the_uninterrupted_records(tmp_path: Path) -> None
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     assert subprocess.run(run(whole, "new"), capture_output=True, timeout=900).returncode == 0
     proc = subprocess.Popen(run(killed, "new"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    while not (killed / "checkpoint" / "agent.pkl").exists() and proc.poll() is None:
+    while not (killed / "checkpoint" / CHECKPOINT).exists() and proc.poll() is None:
         time.sleep(0.01)
     proc.kill()
     proc.wait()

@@ -150,12 +150,11 @@ def test_run_agent_cli_takes_the_planted_settings(tmp_path: Path, monkeypatch, c
     assert {m["kind"] for e in run["planted"].values() for m in e["members"]} == {"true", "never"}
 
 
-def test_an_agent_checkpointed_before_planted_and_bandit_existed_still_trains(tmp_path: Path) -> None:
+def test_an_agent_on_an_env_that_counts_no_visits_writes_no_visited_states(tmp_path: Path) -> None:
     import_pfrl().utils.set_random_seed(0)
-    env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=50)  # an old run's env counts no visits
+    env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=50)
     env.reset()
     agent = HierarchicalAgent(tiny("perfect", tmp_path / "x"), env)
-    del agent.__dict__["bandit"], agent.__dict__["planted"]  # as unpickled from an older checkpoint
     agent.train(100, show_progress=False)
     agent.save_records(tmp_path)
     assert (tmp_path / "records.json").is_file() and not (tmp_path / "visited.npz").exists()

@@ -282,7 +282,7 @@ def test_a_killed_agent_cell_continues_from_its_checkpoint(tmp_path, monkeypatch
     monkeypatch.setattr(hierarchical, "save_checkpoint", save)
     killed, whole = tmp_path / "runs" / "agent" / "killed", tmp_path / "runs" / "agent" / "whole"
     assert json.loads((killed / "run.json").read_text())["status"] == "training"
-    assert (killed / "checkpoint" / "agent.pkl").is_file()
+    assert (killed / "checkpoint" / hierarchical.CHECKPOINT).is_file()
     loaded = []
     load = hierarchical.load_checkpoint
     monkeypatch.setattr(hierarchical, "load_checkpoint", lambda folder: loaded.append(folder) or load(folder))
