@@ -73,7 +73,7 @@ def write_archive(path: Path, kind: str, tree: dict[str, Any]) -> None:
     npz, pt = io.BytesIO(), io.BytesIO()
     np.savez(npz, **arrays)
     torch.save(tensors, pt)
-    with atomic_path(Path(path)) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+    with atomic_path(Path(path)) as tmp, zipfile.ZipFile(tmp, "w") as z:
         z.writestr("data.json", json.dumps(data))
         z.writestr("arrays.npz", npz.getvalue())
         z.writestr("torch.pt", pt.getvalue())
@@ -149,18 +149,21 @@ def load_byte_keys(state: dict[str, np.ndarray]) -> dict[bytes, int]:
     return {bytes(k): int(v) for k, v in zip(state["keys"], state["values"].tolist())}
 
 
-# The number types that priorities, tree sums and actions take; their order is the code stored.
+# The number types that priorities, tree sums and actions take, and the code each is stored as.
 _NUMBER_TYPES = (int, float, np.float32, np.float64, bool, np.bool_, np.int32, np.int64)
+_CODES = {kind: code for code, kind in enumerate(_NUMBER_TYPES)}
 
 
 def numbers_state(values: Iterable[Any]) -> dict[str, np.ndarray]:
     """Numbers of mixed types (Python's and numpy's), exactly: their values as float64 and a
     type code each, so that arithmetic on them goes on in the same types."""
     values = list(values)
-    if any(isinstance(v, (int, np.integer)) and abs(int(v)) > 2 ** 53 for v in values):
+    codes = np.array([_CODES[type(v)] for v in values], dtype=np.uint8)
+    floats = np.array(values, dtype=np.float64)
+    integral = np.isin(codes, [_CODES[int], _CODES[np.int32], _CODES[np.int64]])
+    if np.any(np.abs(floats[integral]) > 2 ** 53):
         raise ValueError("an integer beyond 2**53 has no exact float64 form")
-    return {"values": np.array(values, dtype=np.float64),
-            "types": np.array([_NUMBER_TYPES.index(type(v)) for v in values], dtype=np.uint8)}
+    return {"values": floats, "types": codes}
 
 
 def load_numbers(state: dict[str, np.ndarray]) -> list[Any]:
@@ -168,30 +171,31 @@ def load_numbers(state: dict[str, np.ndarray]) -> list[Any]:
     return [kind(v) for kind, v in zip(kinds, state["values"].tolist())]
 
 
-def columns_state(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Dicts with the same keys (transitions) as one column per key: numpy values stacked,
-    Python scalars as an array read back as Python scalars, tuples as a column per element,
-    all-None columns by name."""
-    keys = list(rows[0]) if rows else []
-    if any(list(r) != keys for r in rows):
+def columns_state(rows: list[dict[str, Any]], leave_out: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Dicts with the same keys (transitions), but for any of `leave_out`, as one column per
+    key: numpy values stacked, Python scalars as an array read back as Python scalars, tuples
+    as a column per element, all-None columns by name."""
+    keys = [k for k in rows[0] if k not in leave_out] if rows else []
+    if any(len(r) != len(keys) + sum(k in r for k in leave_out) for r in rows):
         raise ValueError("rows with different keys cannot be stored as columns")
     return {"count": len(rows), "columns": {k: _column([r[k] for r in rows]) for k in keys}}
 
 
 def _column(values: list[Any]) -> dict[str, Any]:
     first = values[0]
-    if all(v is None for v in values):
-        return {"kind": "none"}
-    if isinstance(first, tuple):
-        return {"kind": "tuple", "items": [_column([v[i] for v in values]) for i in range(len(first))]}
-    same = all(type(v) is type(first) for v in values)
-    if all(isinstance(v, np.ndarray) for v in values) or (same and isinstance(first, np.generic)):
-        return {"kind": "numpy", "data": np.stack(values)}
-    if same and type(first) in (bool, int, float):
-        return {"kind": "python", "data": np.array(values)}
-    if all(type(v) in _NUMBER_TYPES for v in values):  # say greedy numpy actions among random ints
+    kind = type(first)
+    if all(type(v) is kind for v in values):
+        if first is None:
+            return {"kind": "none"}
+        if kind is tuple:
+            return {"kind": "tuple", "items": [_column([v[i] for v in values]) for i in range(len(first))]}
+        if kind is np.ndarray or issubclass(kind, np.generic):
+            return {"kind": "numpy", "data": np.stack(values)}
+        if kind in (bool, int, float):
+            return {"kind": "python", "data": np.array(values)}
+    if all(type(v) in _CODES for v in values):  # say greedy numpy actions among random ints
         return {"kind": "numbers", **numbers_state(values)}
-    raise ValueError(f"a column of {type(first).__name__} values mixes kinds")
+    raise ValueError(f"a column of {kind.__name__} values mixes kinds")
 
 
 def load_columns(state: dict[str, Any]) -> list[dict[str, Any]]:
@@ -229,8 +233,7 @@ def replay_state(replay: Any) -> dict[str, Any]:
         raise ValueError("a replay waiting for the priorities of a sampled batch cannot be checkpointed")
     trees = memory.trees
     # a sampled transition carries the importance weight of its last draw, rewritten at every draw
-    transitions = [{k: v for k, v in entry[0].items() if k != "weight"} for entry in memory.data]
-    state = {"transitions": columns_state(transitions),
+    state = {"transitions": columns_state([entry[0] for entry in memory.data], leave_out=("weight",)),
              "tree": {"length": trees.length, "size": trees.size, "lead": trees.lead,
                       "sums": numbers_state(trees.sums), "mins": numbers_state(trees.mins)},
              "max_priority": numbers_state([memory.max_priority]), "beta": float(replay.beta)}

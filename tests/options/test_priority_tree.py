@@ -7,6 +7,7 @@ import pickle
 import numpy as np
 import pytest
 
+from hypcli.options.checkpoint import load_replay_state, read_archive, replay_state, write_archive
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.options.priority_tree import PriorityBuffer, fast_memory
 
@@ -60,10 +61,11 @@ def _sample_both(old, new, n: int, uniform_ratio: float, seed: int) -> None:
     _same(got[2], expected[2])
 
 
-def drive(old, new, rng: np.random.Generator, ops: int, uniform_ratio: float = 0.0) -> dict:
-    """Apply one random sequence of appends (half with no priority), samples of 32 with new
-    priorities, runs of poplefts (as the frame replay prunes) and the odd emptying to both;
-    return how many of each were made and the tree widths seen."""
+def drive(old, new, rng: np.random.Generator, ops: int, uniform_ratio: float = 0.0,
+          item_of=lambda i: i) -> dict:
+    """Apply one random sequence of appends (half with no priority; of `item_of(count)`), samples
+    of 32 with new priorities, runs of poplefts (as the frame replay prunes) and the odd
+    emptying to both; return how many of each were made and the tree widths seen."""
     item, made = 0, {"append": 0, "sample": 0, "popleft": 0, "widths": set()}
     for _ in range(ops):
         r = rng.random()
@@ -81,8 +83,8 @@ def drive(old, new, rng: np.random.Generator, ops: int, uniform_ratio: float = 0
             made["popleft"] += pops
         else:
             priority = None if rng.random() < 0.5 else _priority(rng)
-            old.append(item, priority)
-            new.append(item, priority)
+            old.append(item_of(item), priority)
+            new.append(item_of(item), priority)
             item += 1
             made["append"] += 1
         assert len(new) == len(old)
@@ -123,6 +125,23 @@ def test_pickled_buffer_continues_identically() -> None:
     drive(old, new, rng, 500)
     old, new = pickle.loads(pickle.dumps(old)), pickle.loads(pickle.dumps(new))
     drive(old, new, rng, 500)
+
+
+def test_replay_state_continues_identically(tmp_path) -> None:
+    """A replay's plain-data state (transitions, both trees leaf for leaf, the highest
+    priority), through an archive into a fresh replay, goes on as pfrl's buffer does."""
+    old = PrioritizedBuffer(capacity=37)
+    replay = fast_memory(pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=37))
+    rng = np.random.default_rng(7)
+    as_transition = lambda i: [{"state": i, "is_state_terminal": i % 5 == 0}]  # noqa: E731
+    made = drive(old, replay.memory, rng, 500, item_of=as_transition)
+    assert made["popleft"] > 0 and len(made["widths"]) > 1
+    write_archive(tmp_path / "replay.zip", "replay", replay_state(replay))
+    fresh = fast_memory(pfrl.replay_buffers.PrioritizedReplayBuffer(capacity=37))
+    load_replay_state(fresh, read_archive(tmp_path / "replay.zip", "replay"))
+    _same_trees(old, fresh.memory)
+    _same(fresh.memory.max_priority, old.max_priority)
+    drive(old, fresh.memory, rng, 500, item_of=as_transition)
 
 
 def test_fast_memory_swaps_an_empty_replays_memory() -> None:
