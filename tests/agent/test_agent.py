@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
-from hypcli.agent.hierarchical import TERMINATION_FIELDS
+from hypcli.agent.hierarchical import CHECKPOINT, TERMINATION_FIELDS
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
@@ -167,7 +167,7 @@ def test_killed_run_resumes_to_the_uninterrupted_records(tmp_path: Path) -> None
     run_agent(config(whole), show_progress=False)
     proc = subprocess.Popen([sys.executable, "-c", KILLABLE, str(killed)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    while not (killed / "checkpoint" / "agent.pkl").exists() and proc.poll() is None:
+    while not (killed / "checkpoint" / CHECKPOINT).exists() and proc.poll() is None:
         time.sleep(0.01)
     proc.kill()
     _, stderr = proc.communicate()
