@@ -23,15 +23,12 @@ from __future__ import annotations
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-if TYPE_CHECKING:
-    from hypcli.classifiers.patches import PatchBatch
 
 NUM_CLASSES = 2
 
@@ -105,6 +102,24 @@ def member_seed(seed: int, subgoal: str, index: int) -> int:
     """
     state = np.random.SeedSequence([int(seed), zlib.crc32(subgoal.encode()), int(index)])
     return int(state.generate_state(1, dtype=np.uint64)[0] & 0x7FFF_FFFF_FFFF_FFFF)
+
+
+@dataclass
+class PatchBatch:
+    """One batch in patch terms: how often each patch occurs, the distinct pool windows it
+    holds (rows of patch ids) and, for every pooled position (N, H2, W2), its window's row; the
+    same for the second convolution's windows where the index has them."""
+
+    counts: torch.Tensor
+    windows: torch.Tensor
+    where: torch.Tensor
+    shape: tuple[int, int, int]
+    conv_counts: torch.Tensor | None = None
+    """How often each of the batch's distinct second-convolution windows occurs in it."""
+    conv_windows: torch.Tensor | None = None
+    """Those windows as rows of indices into `windows` (the batch's own pool windows)."""
+    conv_where: torch.Tensor | None = None
+    conv_shape: tuple[int, int, int] | None = None
 
 
 class EnsembleCNN(nn.Module):

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from hypcli.classifiers.model import Arch
+from hypcli.classifiers.model import Arch, PatchBatch
 
 _HASH_SEED = 0x5EED
 
@@ -190,19 +190,3 @@ def _used(ids: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
     return used, local
 
 
-@dataclass
-class PatchBatch:
-    """One batch in patch terms: how often each patch occurs, the distinct pool windows it
-    holds (rows of patch ids) and, for every pooled position (N, H2, W2), its window's row; the
-    same for the second convolution's windows where the index has them."""
-
-    counts: torch.Tensor
-    windows: torch.Tensor
-    where: torch.Tensor
-    shape: tuple[int, int, int]
-    conv_counts: torch.Tensor | None = None
-    """How often each of the batch's distinct second-convolution windows occurs in it."""
-    conv_windows: torch.Tensor | None = None
-    """Those windows as rows of indices into `windows` (the batch's own pool windows)."""
-    conv_where: torch.Tensor | None = None
-    conv_shape: tuple[int, int, int] | None = None

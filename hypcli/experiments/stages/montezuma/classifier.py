@@ -473,3 +473,13 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 entry[f"{metric}_std"] = float(np.std(values))
             summary.append(entry)
     return summary
+
+
+def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
+    """What distinguishes a method's run: the weights that act on it (none for cnn, standard)."""
+    weight = float(classifier["diversity_weight"]) if method in ("divdis", "dbat") else None
+    marginal = float(classifier.get("marginal_weight", 0.0)) if method == "divdis" else None
+    parts = [method] + ([f"weight {weight:g}"] if weight is not None else []) \
+        + ([f"marginal {marginal:g}"] if marginal is not None else [])
+    return {"setting": ", ".join(parts), "method": method, "diversity_weight": weight,
+            "marginal_weight": marginal}

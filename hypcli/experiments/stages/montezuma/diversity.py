@@ -28,7 +28,7 @@ import numpy as np
 
 from hypcli.atomic import write_csv, write_json
 from hypcli.errors import HypError
-from hypcli.experiments.stages.montezuma.classifier import DATASET_SEEDS
+from hypcli.experiments.stages.montezuma.classifier import DATASET_SEEDS, setting
 from hypcli.provenance import provenance
 
 FORMAT = "hypcli.experiments.montezuma_diversity"
@@ -38,16 +38,6 @@ CONFIRM_ROOMS = 1  # the step count re-scored: the paper's claim is about one ro
 COLUMNS = ("setting", "method", "diversity_weight", "marginal_weight", "n_rooms", "seeds",
            "mean", "se", "advantage_mean", "advantage_se", "advantage_seeds",
            "confirmed_mean", "confirmed_se", "confirmed_advantage_mean", "confirmed_advantage_se")
-
-
-def setting(method: str, classifier: dict[str, Any]) -> dict[str, Any]:
-    """What distinguishes a method's run: the weights that act on it (none for cnn, standard)."""
-    weight = float(classifier["diversity_weight"]) if method in ("divdis", "dbat") else None
-    marginal = float(classifier.get("marginal_weight", 0.0)) if method == "divdis" else None
-    parts = [method] + ([f"weight {weight:g}"] if weight is not None else []) \
-        + ([f"marginal {marginal:g}"] if marginal is not None else [])
-    return {"setting": ", ".join(parts), "method": method, "diversity_weight": weight,
-            "marginal_weight": marginal}
 
 
 def read_cells(folders: list[Path]) -> tuple[list[dict[str, Any]], list[str]]:

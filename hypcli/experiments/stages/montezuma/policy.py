@@ -57,8 +57,7 @@ from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_
 from hypcli.envs.montezuma import MontezumaSim
 from hypcli.errors import HypError, known
 from hypcli.experiments.stages.montezuma.classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
-                                                            EXPERIMENT_METHODS, read_experiment)
-from hypcli.experiments.stages.montezuma.diversity import setting
+                                                            EXPERIMENT_METHODS, read_experiment, setting)
 from hypcli.options.dqn import DQNConfig
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import Execution, Option
