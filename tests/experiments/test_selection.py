@@ -117,3 +117,23 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
     assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"
     assert run_label({"method": "planted", "config": {"planted_k": 10, "selection": "bandit"}}) \
         == "planted K=10 bandit"
+
+
+def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_failures():
+    from hypcli.experiments.reporting.report import selection_rows
+
+    def run(method: str, task: int, final: float) -> dict:
+        return {"method": method, "task_seed": task, "seed": 0, "config": {"planted_k": 3},
+                "summary": {"final_mean_reward": final}, "records": {"episodes": []}}
+
+    def row(perfect: list[float]):
+        runs = [run("planted", t, 0.97) for t in (3, 4)] + [run("perfect", t, f)
+                                                            for t, f in zip((3, 4), perfect)]
+        return next(r for r in selection_rows(runs, []) if r.claim == "Planted K=3 against perfect")
+
+    above = row([0.0, 0.98])
+    assert above.verdict == "planted above perfect"
+    assert "perfect fails where planted does not: task 3 seed 0" in above.measurement
+    assert "task 4" not in above.measurement.split("does not:")[1]
+    assert row([0.95, 0.98]).verdict == "holds"
+    assert row([0.95, 0.98]).measurement.count("fails") == 0

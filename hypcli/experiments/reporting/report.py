@@ -366,11 +366,16 @@ def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> l
         bandit = finals(planted_at(3, "bandit"))
         extra = f"; with the bandit {fmt([bandit[c] for c in common if c in bandit])}" \
             if any(c in bandit for c in common) else ""
+        gap = float(np.mean(a) - np.mean(b))
+        # far above perfect is no sign of selection: it names where perfect failed and planted did not
+        above = [f"task {t} seed {s}" for t, s in common if perfect[(t, s)] < 0.5 <= k3[(t, s)]]
+        why = f"; perfect fails where planted does not: {', '.join(above)}" if above else ""
         rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
                         "terminations (here with members whose rightness we control).",
                         f"planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
-                        f"{extra} (final mean reward)",
-                        verdict(abs(np.mean(a) - np.mean(b)) <= PLANTED_NEAR), crit))
+                        f"{extra} (final mean reward){why if gap > PLANTED_NEAR else ''}",
+                        "planted above perfect" if gap > PLANTED_NEAR else verdict(abs(gap) <= PLANTED_NEAR),
+                        crit))
     else:
         rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
                         "terminations.", "no planted K=3 and perfect runs on the same tasks and seeds",
