@@ -137,3 +137,15 @@ def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_fai
     assert "task 4" not in above.measurement.split("does not:")[1]
     assert row([0.95, 0.98]).verdict == "holds"
     assert row([0.95, 0.98]).measurement.count("fails") == 0
+
+
+def test_the_agents_table_keeps_a_selection_rule_or_k_on_its_own_row(tmp_path: Path):
+    from hypcli.experiments.reporting.pages import agent_rows
+
+    def run(config: dict) -> dict:
+        return {"method": "planted", "task_seed": 3, "seed": 0, "config": config,
+                "folder": str(tmp_path), "summary": {"steps": 10, "final_mean_reward": 0.5},
+                "records": {"episodes": []}}
+
+    rows = agent_rows([run({"planted_k": 3}), run({"planted_k": 3, "selection": "bandit"})], tmp_path)
+    assert sorted(r["method"] for r in rows) == ["planted K=3", "planted K=3 bandit"]

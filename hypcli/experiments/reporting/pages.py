@@ -55,11 +55,14 @@ def cpu_model() -> str:
 
 
 def agent_rows(runs: list[dict[str, Any]], root: Path) -> list[dict[str, Any]]:
-    """One row per finished agent run: method, task, seed, budget, final reward, steps to 0.8."""
+    """One row per finished agent run: method (with the settings that make it another line,
+    as in Figure 5), task, seed, budget, final reward, steps to 0.8."""
+    from hypcli.experiments.reporting.plots import run_label
+
     rows = []
     for r in runs:
         folder = Path(r["folder"])
-        rows.append({"method": r["method"], "task": int(r["task_seed"]), "seed": int(r["seed"]),
+        rows.append({"method": run_label(r), "task": int(r["task_seed"]), "seed": int(r["seed"]),
                      "steps": int(r["summary"]["steps"]),
                      "episodes": len(r["records"]["episodes"]),
                      "final_mean_reward": float(r["summary"]["final_mean_reward"]),
