@@ -2,8 +2,10 @@
 # ensembles, K=3 members per subgoal, one the true predicate and two decoys (kinds dealt out in
 # turn: location, other, shifted, never, always; hypcli/options/planted.py). PPO's own choice
 # among the 15 options, and the Thompson-sampling member bandit (selection: bandit), beside
-# perfect terminations on the same cells. Tasks 3-9, seeds 0 and 1; seeds 100-199 are never
-# touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
+# perfect terminations on the same cells, and the redundancy control: perfect with 3 policies per
+# termination, as many options as planted K=3 has (15), so that "more options" and "the right
+# member" can be told apart. Tasks 3-9, seeds 0 and 1; seeds 100-199 are never touched. The
+# report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
 runs: runs/minigrid-planted
@@ -24,6 +26,16 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+  - name: redundancy          # perfect terminations, 3 independent policies each: 15 options
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-p3-t{task}-s{seed}"
+    params:
+      method: perfect
+      policies: 3
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
   - name: planted
     type: run-agent
     over: [selection, seed, task]
@@ -39,7 +51,7 @@ stages:
   - name: figures
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: redundancy, as: folder}, {ref: planted, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report

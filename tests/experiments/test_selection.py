@@ -101,6 +101,8 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     assert len(planted) == 28 and {c["planted_k"] for c in planted} == {3}
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
+    perfect = [c for c in agents("doormultikey-planted") if c["method"] == "perfect"]
+    assert sorted(c["policies"] for c in perfect) == [1] * 14 + [3] * 14  # the redundancy control beside
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
