@@ -317,7 +317,7 @@ class HierarchicalAgent:
         skill = self.skills[idx]
         ex = skill.execute(env, self.state, learn=True, max_steps=total_steps - self.step)
         if self.exploration is not None:
-            self.exploration.observe(self.state, idx, ex.state)
+            self.exploration.observe(self.state, idx, ex.state, ex.task_terminated)
         self.step += ex.steps
         self.episode[0] += ex.task_reward
         self.episode[1] += ex.steps

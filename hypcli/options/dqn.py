@@ -80,6 +80,10 @@ class DQNConfig:
     exploration: str = "frontier"
     """The random branch of the options' epsilon-greedy: frontier (walk to the nearest untried
     action of a counted state) or uniform."""
+    explorer_seeks_goal: bool = field(default=True, metadata={NEUTRAL: True})
+    """The frontier explorer counts the state an episode ends in as unexplored, and so walks to the
+    goal once all else is tried (hypcli.options.exploration). It alone then solves the test tasks,
+    and an option at epsilon 1 does too: turn it off to test what terminations and options add."""
     epsilon_from_reward: bool = True
     """Start an option's epsilon decay only once it is rewarded (its subgoal reached by a step it
     learns from: any option's, with intra-option learning; the flat DQN: the goal)."""
@@ -261,4 +265,5 @@ def frontier_exploration(config: DQNConfig, n_actions: int) -> FrontierExplorati
     """The directed random branch that `config.exploration` asks for; None for uniform actions."""
     if config.exploration != "frontier":
         return None
-    return FrontierExploration(FrontierExplorer(n_actions, config.gamma), config.count_over)
+    return FrontierExploration(FrontierExplorer(n_actions, config.gamma, seeks_goal=config.explorer_seeks_goal),
+                               config.count_over)

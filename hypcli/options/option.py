@@ -123,7 +123,7 @@ class OptionSet:
             cut = steps >= limit or truncated
             if learn:
                 if explores:
-                    self.exploration.observe(state, action, next_state)
+                    self.exploration.observe(state, action, next_state, bool(terminated))
                 bonus = self.bonus(next_state) if self.count_bonus else 0.0
                 self.learner.observe(index, state, action, next_state, holds, fires, bonus,
                                      bool(terminated), cut)

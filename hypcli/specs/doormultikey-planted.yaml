@@ -2,10 +2,12 @@
 # ensembles, K=3 members per subgoal, one the true predicate and two decoys (kinds dealt out in
 # turn: location, other, shifted, never, always; hypcli/options/planted.py). PPO's own choice
 # among the 15 options, and the Thompson-sampling member bandit (selection: bandit), beside
-# perfect terminations on the same cells, and the redundancy control: perfect with 3 policies per
-# termination, as many options as planted K=3 has (15), so that "more options" and "the right
-# member" can be told apart. Tasks 3-9, seeds 0 and 1; seeds 100-199 are never touched. The
-# report's Selection rows read the runs' visited.npz and terminations.npz.
+# perfect terminations on the same cells. The control: the frontier explorer alone (flat, epsilon
+# 1, no update), which with the default goal-seeking explorer solves the tasks by itself, since
+# the state an episode ends in keeps untried actions (hypcli/options/exploration.py); an option
+# at epsilon 1 (a `never` decoy) inherits it. So perfect and planted run again with the plain
+# explorer (explorer_seeks_goal: false). Tasks 3-9, seeds 0 and 1; seeds 100-199 are never
+# touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
 runs: runs/minigrid-planted
@@ -26,16 +28,6 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
-  - name: redundancy          # perfect terminations, 3 independent policies each: 15 options
-    type: run-agent
-    over: [seed, task]
-    key: "perfect-p3-t{task}-s{seed}"
-    params:
-      method: perfect
-      policies: 3
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
   - name: planted
     type: run-agent
     over: [selection, seed, task]
@@ -48,10 +40,51 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+  - name: explorer            # the control: the explorer alone, goal-seeking (the default)
+    type: run-agent
+    over: [seed, task]
+    key: "explorer-t{task}-s{seed}"
+    params: &explorer
+      method: flat-dqn
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}"}
+  - name: explorer-plain      # the explorer alone, an episode's end worth 0
+    type: run-agent
+    over: [seed, task]
+    key: "explorer-plain-t{task}-s{seed}"
+    params:
+      <<: *explorer
+      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}", explorer_seeks_goal: false}
+  - name: perfect-plain
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-plain-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
+  - name: planted-plain
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-plain-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
   - name: figures
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: redundancy, as: folder}, {ref: planted, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}, {ref: explorer, as: folder},
+             {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report

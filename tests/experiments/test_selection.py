@@ -98,11 +98,11 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
         return [c.config for c in plan(load_spec(name, runs=tmp_path)) if c.stage.type == "run-agent"]
 
     planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
-    assert len(planted) == 28 and {c["planted_k"] for c in planted} == {3}
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
-    perfect = [c for c in agents("doormultikey-planted") if c["method"] == "perfect"]
-    assert sorted(c["policies"] for c in perfect) == [1] * 14 + [3] * 14  # the redundancy control beside
+    assert len(planted) == 56 and {c["planted_k"] for c in planted} == {3}
+    seeks = [c["dqn"].get("explorer_seeks_goal", True) for c in agents("doormultikey-planted")]
+    assert seeks.count(False) == 14 + 14 + 28  # explorer alone, perfect and planted, with the plain explorer
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
