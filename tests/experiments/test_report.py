@@ -16,7 +16,7 @@ SUBGOALS = ("CollectRedKey", "CollectGreenKey")
 
 
 def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: float,
-               least_true: float, timeouts: int = 0, k: int | None = None) -> None:
+               least_true: float, timeouts: int = 0, k: int | None = None, dqn: dict | None = None) -> None:
     """A run-agent folder: episodes ending at `final` reward, and for divdis/standard (or
     planted, `k` members) two hypotheses per subgoal whose executions end at the subgoal
     `most_true` / `least_true` of the time (member 0 chosen most), and each hypothesis's
@@ -51,7 +51,7 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
     (folder / "records.json").write_text(json.dumps({"skills": skills, "choices": choices,
                                                      "episodes": episodes}))
     record = {"stage": "run-agent", "status": "complete", "method": method, "task_seed": task, "seed": seed,
-              "config": {"grid_size": 8}, "summary": {"steps": 2000, "final_mean_reward": final}}
+              "config": {"grid_size": 8, "dqn": dqn or {}}, "summary": {"steps": 2000, "final_mean_reward": final}}
     if method == "planted":
         record["config"].update(planted_k=k, selection="ppo", policies=1)
         record["planted"] = {s: {"true": accurate, "members": [
@@ -60,13 +60,16 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
 
 
 def _agents(root: Path, finals: dict[str, float], most: float, least: float, timeouts: int = 0) -> None:
-    """Runs of each method at its final reward; "planted-K" names planted runs with K members."""
+    """Runs of each method at its final reward; "planted-K" names planted runs with K members,
+    "explorer" the explorer alone (a flat DQN at epsilon 1)."""
     for method, final in finals.items():
         name, _, k = method.partition("-")
         planted = name == "planted"
+        kind = "flat-dqn" if method == "explorer" else name if planted else method
         for seed in (0, 1):
-            _agent_run(root / "agent" / f"{method}-s{seed}", name if planted else method, seed,
-                       final + 0.01 * seed, most, least, timeouts, k=int(k) if planted else None)
+            _agent_run(root / "agent" / f"{method}-s{seed}", kind, seed, final + 0.01 * seed, most, least,
+                       timeouts, k=int(k) if planted else None,
+                       dqn={"epsilon_end": 1.0} if method == "explorer" else None)
 
 
 def _cell(folder: Path, fmt: str, result: dict) -> None:
@@ -112,7 +115,7 @@ def test_every_claim_is_not_run_without_runs(tmp_path: Path) -> None:
 def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.9, "divdis": 0.2, "standard": 0.3, "cnn": 0.8, "flat-dqn": 0.7,
-                   "flat-ppo": 0.6, "planted-3": 0.5, "planted-10": 0.1}, most=0.1, least=0.9)
+                   "flat-ppo": 0.6, "planted-3": 0.5, "planted-10": 0.1, "explorer": 0.9}, most=0.1, least=0.9)
     _montezuma(runs, {"cnn": (0.9, 0.9), "standard": (0.6, 0.7), "divdis": (0.6, 0.95)},
                {"cnn": 10.0, "divdis": 12.0})
     path = write_report(runs, tmp_path / "out")
@@ -127,7 +130,7 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
 def test_made_up_runs_agreeing_with_the_paper_hold(tmp_path: Path) -> None:
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.95, "divdis": 0.9, "standard": 0.88, "cnn": 0.5, "flat-dqn": 0.0,
-                   "flat-ppo": 0.05, "planted-3": 0.93, "planted-10": 0.92},
+                   "flat-ppo": 0.05, "planted-3": 0.93, "planted-10": 0.92, "explorer": 0.0},
             most=0.95, least=0.1, timeouts=60)  # Figure 6 counts fires only
     _montezuma(runs, {"cnn": (0.51, 0.9), "standard": (0.6, 0.91), "divdis": (0.7, 0.92)},
                {"cnn": 20.0, "divdis": 9.0})
@@ -185,3 +188,18 @@ def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> No
     assert "members agree" in cnn["measurement"] and "task 3 seed 0 (cnn 0.500" in cnn["measurement"]
     assert "cnn equals perfect run for run" in cnn["measurement"]
     assert (tmp_path / "out" / "figure6_selection.png").is_file()
+
+
+def test_selection_is_judged_under_the_plain_explorer_where_a_page_has_planted_runs_with_it(tmp_path: Path) -> None:
+    """The goal-seeking explorer lets a decoy that never fires solve a task alone, so a page that
+    has planted runs with the plain explorer judges selection by those, and shows both."""
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.95, "planted-3": 0.93}, most=0.95, least=0.1)
+    for seed in (0, 1):  # with the plain explorer the controller prefers the wrong member
+        _agent_run(runs / "agent" / f"planted-plain-s{seed}", "planted", seed, 0.2, 0.1, 0.9, k=3,
+                   dqn={"explorer_seeks_goal": False})
+    rows = {r["claim"]: r for r in json.loads((write_report(runs, tmp_path / "out").parent
+                                               / "report.json").read_text())["rows"]}
+    assert rows["Selection"]["verdict"] == "does not hold" and "plain explorer" in rows["Selection"]["criterion"]
+    assert "planted K=3 (ppo, plain explorer)" in rows["Selection"]["measurement"]
+    assert "planted K=3 (ppo)" in rows["Selection"]["measurement"]

@@ -113,7 +113,7 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
 
 
 def test_runs_of_other_settings_get_their_own_figure5_line():
-    from hypcli.experiments.reporting.plots import run_label
+    from hypcli.experiments.reporting.labels import run_label
 
     assert run_label({"method": "perfect", "config": {"grid_size": 8}}) == "perfect"
     assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"

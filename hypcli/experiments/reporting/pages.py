@@ -57,7 +57,7 @@ def cpu_model() -> str:
 def agent_rows(runs: list[dict[str, Any]], root: Path) -> list[dict[str, Any]]:
     """One row per finished agent run: method (with the settings that make it another line,
     as in Figure 5), task, seed, budget, final reward, steps to 0.8."""
-    from hypcli.experiments.reporting.plots import run_label
+    from hypcli.experiments.reporting.labels import run_label
 
     rows = []
     for r in runs:

@@ -24,6 +24,7 @@ from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
+from hypcli.experiments.reporting.labels import run_label  # noqa: E402
 from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
@@ -67,19 +68,6 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     if not runs:
         raise HypError(f"no `hyp run-agent` outputs under {root}")
     return runs
-
-
-def run_label(run: dict[str, Any]) -> str:
-    """A run's method, with the settings that make it another line: a planted run's K, a
-    selection rule other than PPO's, more than one policy per termination."""
-    config, label = run["config"], run["method"]
-    if label == "planted":
-        label += f" K={config.get('planted_k', 3)}"
-    if config.get("selection", "ppo") != "ppo":
-        label += f" {config['selection']}"
-    if int(config.get("policies", 1)) > 1:
-        label += f" x{config['policies']} policies"
-    return label
 
 
 def reward_curve(episodes: list[list[float]], grid: np.ndarray, window: float) -> np.ndarray:

@@ -24,7 +24,9 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
   (run, subgoal) pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
   0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
   ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
-  members differ by more than DIFFER); otherwise its row says what produced the gap.
+  members differ by more than DIFFER); otherwise its row says what produced the gap. These
+  rows, and the explorer alone (a control: at most FAIL), are judged under the plain explorer
+  where a page has planted runs with it (`explorer_regime`).
 """
 
 from __future__ import annotations
@@ -242,7 +244,7 @@ def figure3_row(results: dict[str, Any] | None) -> Row:
 
 
 def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
-    from hypcli.experiments.reporting.plots import run_label
+    from hypcli.experiments.reporting.labels import run_label
 
     finals: dict[str, list[float]] = {}
     where: dict[str, set[tuple[int, int]]] = {}
@@ -327,54 +329,77 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
 
 def _label(entry: dict[str, Any]) -> str:
     k = f" K={entry['k']}" if entry["method"] == "planted" else ""
-    return f"{entry['method']}{k} ({entry['selection']})"
+    plain = ", plain explorer" if entry.get("explorer") == "plain" else ""
+    return f"{entry['method']}{k} ({entry['selection']}{plain})"
+
+
+def explorer_regime(runs: list[dict[str, Any]]) -> bool:
+    """The explorer the selection verdicts are judged under: the plain one where a page has planted
+    runs with it, since the goal-seeking one lets a decoy that never fires solve a task alone."""
+    from hypcli.experiments.reporting.labels import seeks_goal
+    return not any(r["method"] == "planted" and not seeks_goal(r) for r in runs)
 
 
 def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[Row]:
-    """The selection claim, planted K=3 against perfect, and the cost of hypotheses."""
+    """The selection claim, planted K=3 against perfect, the cost of hypotheses and the explorer
+    alone; the first three judged under `explorer_regime`, the other explorer's numbers beside."""
+    from hypcli.experiments.reporting.labels import explorer_alone, seeks_goal
     from hypcli.experiments.reporting.selection import NEEDED, right_pairs, steps_to
 
+    seeking = explorer_regime(runs)
+    regime = "goal-seeking" if seeking else "plain"
     rows = []
     paper = ("Section 6.4: task reward alone leads the controller to the member that fits the "
              "task (the most chosen member of each needed subgoal is the right one).")
-    crit = (f"planted runs, PPO's choice: most chosen member of {', '.join(NEEDED)} is the true "
-            f"one in at least {MOST_RIGHT} of (run, subgoal) pairs")
+    crit = (f"planted runs, PPO's choice, {regime} explorer: most chosen member of {', '.join(NEEDED)} "
+            f"is the true one in at least {MOST_RIGHT} of (run, subgoal) pairs")
     groups: dict[str, list[dict[str, Any]]] = {}
     for entry in table:
         groups.setdefault(_label(entry), []).append(entry)
     parts = [f"{name}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
              for name, g in sorted(groups.items()) if right_pairs(g)]
     planted = [float(v) for e in table if e["method"] == "planted" and e["selection"] == "ppo"
-               for v in right_pairs([e])]
+               and e.get("explorer", "goal-seeking") == regime for v in right_pairs([e])]
     rows.append(Row("Selection", paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
 
-    def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
+    def finals(select: Callable[[dict[str, Any]], bool], seeks: bool = seeking) -> dict[tuple[int, int], float]:
         return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
-                for r in runs if select(r)}
+                for r in runs if select(r) and seeks_goal(r) == seeks}
 
     def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
         return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
                           and r["config"].get("selection", "ppo") == selection)
 
-    perfect = finals(lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
-    k3 = finals(planted_at(3))
-    common = sorted(set(k3) & set(perfect))
-    crit = f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks and seeds"
-    if common:
+    def one_policy(r: dict[str, Any]) -> bool:
+        return r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1
+
+    def against(seeks: bool) -> tuple[str, float] | None:
+        """Planted K=3 against perfect under one explorer: the text and the gap."""
+        perfect, k3 = finals(one_policy, seeks), finals(planted_at(3), seeks)
+        common = sorted(set(k3) & set(perfect))
+        if not common:
+            return None
         a, b = [k3[c] for c in common], [perfect[c] for c in common]
-        bandit = finals(planted_at(3, "bandit"))
+        bandit = finals(planted_at(3, "bandit"), seeks)
         extra = f"; with the bandit {fmt([bandit[c] for c in common if c in bandit])}" \
             if any(c in bandit for c in common) else ""
         gap = float(np.mean(a) - np.mean(b))
         # far above perfect is no sign of selection: it names where perfect failed and planted did not
         above = [f"task {t} seed {s}" for t, s in common if perfect[(t, s)] < 0.5 <= k3[(t, s)]]
-        why = f"; perfect fails where planted does not: {', '.join(above)}" if above else ""
+        why = f"; perfect fails where planted does not: {', '.join(above)}" if above and gap > PLANTED_NEAR else ""
+        name = "goal-seeking" if seeks else "plain"
+        return (f"{name} explorer: planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) "
+                f"pairs{extra} (final mean reward){why}", gap)
+
+    judged, other = against(seeking), against(not seeking)
+    crit = (f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks "
+            f"and seeds, {regime} explorer")
+    if judged is not None:
+        text = judged[0] + (f"; {other[0]}" if other is not None else "")
         rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
-                        "terminations (here with members whose rightness we control).",
-                        f"planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
-                        f"{extra} (final mean reward){why if gap > PLANTED_NEAR else ''}",
-                        "planted above perfect" if gap > PLANTED_NEAR else verdict(abs(gap) <= PLANTED_NEAR),
+                        "terminations (here with members whose rightness we control).", text,
+                        "planted above perfect" if judged[1] > PLANTED_NEAR else verdict(abs(judged[1]) <= PLANTED_NEAR),
                         crit))
     else:
         rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
@@ -382,17 +407,17 @@ def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> l
                         "not run", crit))
     to_level: dict[int, list[int | None]] = {}
     for r in runs:
-        if r["method"] == "planted" and r["config"].get("selection", "ppo") == "ppo":
+        if r["method"] == "planted" and r["config"].get("selection", "ppo") == "ppo" and seeks_goal(r) == seeking:
             to_level.setdefault(int(r["config"].get("planted_k", 3)), []).append(
                 steps_to(r["records"]["episodes"]))
-    base = [steps_to(r["records"]["episodes"]) for r in runs
-            if r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1]
+    base = [steps_to(r["records"]["episodes"]) for r in runs if one_policy(r) and seeks_goal(r) == seeking]
 
     def describe(values: list[int | None]) -> str:
         hit = [v for v in values if v is not None]
         return (f"{np.mean(hit):,.0f}" if hit else "-") + f" ({len(hit)} of {len(values)} reached)"
 
-    crit = f"planted K=10 reaches 0.8 in at most {K_COST} x perfect's mean env steps, every run reaching it"
+    crit = (f"planted K=10 reaches 0.8 in at most {K_COST} x perfect's mean env steps, every run reaching it, "
+            f"{regime} explorer")
     text = "; ".join([f"perfect {describe(base)}"] * bool(base)
                      + [f"K={k} {describe(v)}" for k, v in sorted(to_level.items())])
     hard = to_level.get(10)
@@ -402,6 +427,14 @@ def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> l
     rows.append(Row("The cost of hypotheses", "(not in the paper) more hypotheses cost env steps, "
                     "but not many.", (text + " (env steps to 0.8: 20 consecutive episodes)") if text
                     else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
+    alone = {seeks: [float(r["summary"]["final_mean_reward"]) for r in runs if explorer_alone(r) and seeks_goal(r) == seeks]
+             for seeks in (seeking, not seeking)}
+    crit = f"the frontier explorer alone (a flat DQN at epsilon 1, no update) at most {FAIL}, {regime} explorer"
+    parts = [f"{'goal-seeking' if seeks else 'plain'} explorer {fmt(v)} ({len(v)} runs)" for seeks, v in alone.items() if v]
+    rows.append(Row("Explorer alone", "(not in the paper; a control) exploration alone does not solve the "
+                    "tasks, so what the agent solves, its options and controller learned.",
+                    "; ".join(parts) + " (final mean reward)" if parts else "no run of the explorer alone",
+                    verdict(float(np.mean(alone[seeking])) <= FAIL) if alone[seeking] else "not run", crit))
     return rows
 
 
@@ -434,7 +467,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
 def gap_sources(runs: list[dict[str, Any]]) -> str:
     """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, and whether
     cnn equals perfect run for run (then the gap is the ensembles' extra policies)."""
-    from hypcli.experiments.reporting.plots import run_label
+    from hypcli.experiments.reporting.labels import run_label
 
     final = {(run_label(r), int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
              for r in runs}

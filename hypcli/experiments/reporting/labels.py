@@ -1,0 +1,33 @@
+"""What an agent run is called on a page: its method and the settings that make it a line of its own."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def seeks_goal(run: dict[str, Any]) -> bool:
+    """Whether a run's frontier explorer seeks the goal (hypcli.options.exploration; the default)."""
+    return bool(run["config"].get("dqn", {}).get("explorer_seeks_goal", True))
+
+
+def explorer_alone(run: dict[str, Any]) -> bool:
+    """A flat DQN held at epsilon 1: every action is the frontier explorer's (the control)."""
+    return run["method"] == "flat-dqn" and float(run["config"].get("dqn", {}).get("epsilon_end", 0.0)) >= 1.0
+
+
+def run_label(run: dict[str, Any]) -> str:
+    """A run's method, with the settings that make it another line: a planted run's K, a
+    selection rule other than PPO's, more than one policy per termination, the explorer alone
+    (a flat DQN at epsilon 1), the plain (not goal-seeking) explorer."""
+    config, label = run["config"], run["method"]
+    if explorer_alone(run):
+        label = "explorer alone"
+    if label == "planted":
+        label += f" K={config.get('planted_k', 3)}"
+    if config.get("selection", "ppo") != "ppo":
+        label += f" {config['selection']}"
+    if int(config.get("policies", 1)) > 1:
+        label += f" x{config['policies']} policies"
+    if not seeks_goal(run):
+        label += ", plain explorer"
+    return label
