@@ -190,16 +190,18 @@ def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> No
     assert (tmp_path / "out" / "figure6_selection.png").is_file()
 
 
-def test_selection_is_judged_under_the_plain_explorer_where_a_page_has_planted_runs_with_it(tmp_path: Path) -> None:
-    """The goal-seeking explorer lets a decoy that never fires solve a task alone, so a page that
-    has planted runs with the plain explorer judges selection by those, and shows both."""
+def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: Path) -> None:
+    """The goal-seeking explorer lets a decoy that never fires solve a task alone, so runs with the
+    plain explorer are judged apart from the defaults' (here: right under the defaults, wrong
+    under the plain explorer)."""
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.95, "planted-3": 0.93}, most=0.95, least=0.1)
     for seed in (0, 1):  # with the plain explorer the controller prefers the wrong member
         _agent_run(runs / "agent" / f"planted-plain-s{seed}", "planted", seed, 0.2, 0.1, 0.9, k=3,
                    dqn={"explorer_seeks_goal": False})
-    rows = {r["claim"]: r for r in json.loads((write_report(runs, tmp_path / "out").parent
-                                               / "report.json").read_text())["rows"]}
-    assert rows["Selection"]["verdict"] == "does not hold" and "plain explorer" in rows["Selection"]["criterion"]
-    assert "planted K=3 (ppo, plain explorer)" in rows["Selection"]["measurement"]
-    assert "planted K=3 (ppo)" in rows["Selection"]["measurement"]
+        _agent_run(runs / "agent" / f"explorer-plain-s{seed}", "flat-dqn", seed, 0.0, 0.0, 0.0,
+                   dqn={"explorer_seeks_goal": False, "epsilon_end": 1.0})
+    verdicts = _verdicts(write_report(runs, tmp_path / "out"))
+    assert verdicts["Selection"] == "holds" and verdicts["Selection, plain explorer"] == "does not hold"
+    assert verdicts["Explorer alone"] == "not run" and verdicts["Explorer alone, plain explorer"] == "holds"
+    assert verdicts["Planted K=3 against perfect, plain explorer"] == "not run"  # no perfect run with it

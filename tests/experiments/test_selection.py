@@ -100,9 +100,11 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
-    assert len(planted) == 56 and {c["planted_k"] for c in planted} == {3}
+    assert len(planted) == 84 and {c["planted_k"] for c in planted} == {3}
     seeks = [c["dqn"].get("explorer_seeks_goal", True) for c in agents("doormultikey-planted")]
     assert seeks.count(False) == 14 + 14 + 28  # explorer alone, perfect and planted, with the plain explorer
+    decay = [c["dqn"].get("epsilon_from_reward", True) for c in agents("doormultikey-planted")]
+    assert decay.count(False) == 14 + 28  # perfect and planted, epsilon from an option's first step
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
@@ -119,6 +121,11 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
     assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"
     assert run_label({"method": "planted", "config": {"planted_k": 10, "selection": "bandit"}}) \
         == "planted K=10 bandit"
+    assert run_label({"method": "flat-dqn", "config": {"dqn": {"epsilon_end": 1.0}}}) == "explorer alone"
+    assert run_label({"method": "flat-dqn", "config": {"dqn": {"epsilon_end": 0.01}}}) == "flat-dqn"
+    assert run_label({"method": "perfect", "config": {"dqn": {"explorer_seeks_goal": False,
+                                                              "epsilon_from_reward": False}}}) \
+        == "perfect, plain explorer, epsilon from step 1"
 
 
 def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_failures():

@@ -15,10 +15,22 @@ def explorer_alone(run: dict[str, Any]) -> bool:
     return run["method"] == "flat-dqn" and float(run["config"].get("dqn", {}).get("epsilon_end", 0.0)) >= 1.0
 
 
+def epsilon_from_reward(run: dict[str, Any]) -> bool:
+    """Whether a run's options hold epsilon at 1 until first rewarded (the default)."""
+    return bool(run["config"].get("dqn", {}).get("epsilon_from_reward", True))
+
+
+def setting(run: dict[str, Any]) -> str:
+    """The agent settings, other than the defaults, that change what an option that never fires
+    does: the plain explorer, epsilon decay from an option's first step ("" for the defaults)."""
+    return ("" if seeks_goal(run) else ", plain explorer") + \
+        ("" if epsilon_from_reward(run) else ", epsilon from step 1")
+
+
 def run_label(run: dict[str, Any]) -> str:
     """A run's method, with the settings that make it another line: a planted run's K, a
     selection rule other than PPO's, more than one policy per termination, the explorer alone
-    (a flat DQN at epsilon 1), the plain (not goal-seeking) explorer."""
+    (a flat DQN at epsilon 1), and `setting`."""
     config, label = run["config"], run["method"]
     if explorer_alone(run):
         label = "explorer alone"
@@ -28,6 +40,4 @@ def run_label(run: dict[str, Any]) -> str:
         label += f" {config['selection']}"
     if int(config.get("policies", 1)) > 1:
         label += f" x{config['policies']} policies"
-    if not seeks_goal(run):
-        label += ", plain explorer"
-    return label
+    return label + setting(run)

@@ -24,9 +24,9 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
   (run, subgoal) pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
   0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
   ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
-  members differ by more than DIFFER); otherwise its row says what produced the gap. These
-  rows, and the explorer alone (a control: at most FAIL), are judged under the plain explorer
-  where a page has planted runs with it (`explorer_regime`).
+  members differ by more than DIFFER); otherwise its row says what produced the gap. The
+  explorer alone (a control) is at most FAIL. These rows come once for the default agent
+  settings and once more for each other setting the runs have (`labels.setting`).
 """
 
 from __future__ import annotations
@@ -329,113 +329,109 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
 
 def _label(entry: dict[str, Any]) -> str:
     k = f" K={entry['k']}" if entry["method"] == "planted" else ""
-    plain = ", plain explorer" if entry.get("explorer") == "plain" else ""
-    return f"{entry['method']}{k} ({entry['selection']}{plain})"
-
-
-def explorer_regime(runs: list[dict[str, Any]]) -> bool:
-    """The explorer the selection verdicts are judged under: the plain one where a page has planted
-    runs with it, since the goal-seeking one lets a decoy that never fires solve a task alone."""
-    from hypcli.experiments.reporting.labels import seeks_goal
-    return not any(r["method"] == "planted" and not seeks_goal(r) for r in runs)
+    return f"{entry['method']}{k} ({entry['selection']}{entry.get('setting', '')})"
 
 
 def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[Row]:
     """The selection claim, planted K=3 against perfect, the cost of hypotheses and the explorer
-    alone; the first three judged under `explorer_regime`, the other explorer's numbers beside."""
-    from hypcli.experiments.reporting.labels import explorer_alone, seeks_goal
+    alone: one row each under the default agent settings, and one more per other `setting` that
+    the page's runs have (the plain explorer, epsilon from step 1), since those change what an
+    option whose termination never fires does."""
+    from hypcli.experiments.reporting.labels import setting
+
+    settings = sorted({setting(r) for r in runs} | {""})
+    return [row for name in settings for row in _selection_rows([r for r in runs if setting(r) == name],
+                                                                 [e for e in table if e.get("setting", "") == name],
+                                                                 name)]
+
+
+def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], name: str) -> list[Row]:
+    """`selection_rows` for the runs of one setting (`name`: its label suffix, "" for the defaults)."""
+    from hypcli.experiments.reporting.labels import explorer_alone
     from hypcli.experiments.reporting.selection import NEEDED, right_pairs, steps_to
 
-    seeking = explorer_regime(runs)
-    regime = "goal-seeking" if seeking else "plain"
     rows = []
     paper = ("Section 6.4: task reward alone leads the controller to the member that fits the "
              "task (the most chosen member of each needed subgoal is the right one).")
-    crit = (f"planted runs, PPO's choice, {regime} explorer: most chosen member of {', '.join(NEEDED)} "
-            f"is the true one in at least {MOST_RIGHT} of (run, subgoal) pairs")
+    crit = (f"planted runs, PPO's choice: most chosen member of {', '.join(NEEDED)} is the true "
+            f"one in at least {MOST_RIGHT} of (run, subgoal) pairs")
     groups: dict[str, list[dict[str, Any]]] = {}
     for entry in table:
         groups.setdefault(_label(entry), []).append(entry)
-    parts = [f"{name}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
-             for name, g in sorted(groups.items()) if right_pairs(g)]
+    parts = [f"{label}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
+             for label, g in sorted(groups.items()) if right_pairs(g)]
     planted = [float(v) for e in table if e["method"] == "planted" and e["selection"] == "ppo"
-               and e.get("explorer", "goal-seeking") == regime for v in right_pairs([e])]
-    rows.append(Row("Selection", paper, "; ".join(parts) or "no run with several members per subgoal",
+               for v in right_pairs([e])]
+    if name and not planted:
+        return _explorer_row(runs, name, explorer_alone)
+    rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
 
-    def finals(select: Callable[[dict[str, Any]], bool], seeks: bool = seeking) -> dict[tuple[int, int], float]:
+    def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
         return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
-                for r in runs if select(r) and seeks_goal(r) == seeks}
+                for r in runs if select(r)}
 
     def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
         return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
                           and r["config"].get("selection", "ppo") == selection)
 
-    def one_policy(r: dict[str, Any]) -> bool:
-        return r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1
-
-    def against(seeks: bool) -> tuple[str, float] | None:
-        """Planted K=3 against perfect under one explorer: the text and the gap."""
-        perfect, k3 = finals(one_policy, seeks), finals(planted_at(3), seeks)
-        common = sorted(set(k3) & set(perfect))
-        if not common:
-            return None
+    perfect = finals(lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
+    k3 = finals(planted_at(3))
+    common = sorted(set(k3) & set(perfect))
+    crit = f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks and seeds"
+    if common:
         a, b = [k3[c] for c in common], [perfect[c] for c in common]
-        bandit = finals(planted_at(3, "bandit"), seeks)
+        bandit = finals(planted_at(3, "bandit"))
         extra = f"; with the bandit {fmt([bandit[c] for c in common if c in bandit])}" \
             if any(c in bandit for c in common) else ""
         gap = float(np.mean(a) - np.mean(b))
         # far above perfect is no sign of selection: it names where perfect failed and planted did not
         above = [f"task {t} seed {s}" for t, s in common if perfect[(t, s)] < 0.5 <= k3[(t, s)]]
-        why = f"; perfect fails where planted does not: {', '.join(above)}" if above and gap > PLANTED_NEAR else ""
-        name = "goal-seeking" if seeks else "plain"
-        return (f"{name} explorer: planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) "
-                f"pairs{extra} (final mean reward){why}", gap)
-
-    judged, other = against(seeking), against(not seeking)
-    crit = (f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks "
-            f"and seeds, {regime} explorer")
-    if judged is not None:
-        text = judged[0] + (f"; {other[0]}" if other is not None else "")
-        rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
-                        "terminations (here with members whose rightness we control).", text,
-                        "planted above perfect" if judged[1] > PLANTED_NEAR else verdict(abs(judged[1]) <= PLANTED_NEAR),
+        why = f"; perfect fails where planted does not: {', '.join(above)}" if above else ""
+        rows.append(Row("Planted K=3 against perfect" + name, "Figure 5: ensembles perform near perfect "
+                        "terminations (here with members whose rightness we control).",
+                        f"planted K=3 {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
+                        f"{extra} (final mean reward){why if gap > PLANTED_NEAR else ''}",
+                        "planted above perfect" if gap > PLANTED_NEAR else verdict(abs(gap) <= PLANTED_NEAR),
                         crit))
     else:
-        rows.append(Row("Planted K=3 against perfect", "Figure 5: ensembles perform near perfect "
+        rows.append(Row("Planted K=3 against perfect" + name, "Figure 5: ensembles perform near perfect "
                         "terminations.", "no planted K=3 and perfect runs on the same tasks and seeds",
                         "not run", crit))
     to_level: dict[int, list[int | None]] = {}
     for r in runs:
-        if r["method"] == "planted" and r["config"].get("selection", "ppo") == "ppo" and seeks_goal(r) == seeking:
+        if r["method"] == "planted" and r["config"].get("selection", "ppo") == "ppo":
             to_level.setdefault(int(r["config"].get("planted_k", 3)), []).append(
                 steps_to(r["records"]["episodes"]))
-    base = [steps_to(r["records"]["episodes"]) for r in runs if one_policy(r) and seeks_goal(r) == seeking]
+    base = [steps_to(r["records"]["episodes"]) for r in runs
+            if r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1]
 
     def describe(values: list[int | None]) -> str:
         hit = [v for v in values if v is not None]
         return (f"{np.mean(hit):,.0f}" if hit else "-") + f" ({len(hit)} of {len(values)} reached)"
 
-    crit = (f"planted K=10 reaches 0.8 in at most {K_COST} x perfect's mean env steps, every run reaching it, "
-            f"{regime} explorer")
+    crit = f"planted K=10 reaches 0.8 in at most {K_COST} x perfect's mean env steps, every run reaching it"
     text = "; ".join([f"perfect {describe(base)}"] * bool(base)
                      + [f"K={k} {describe(v)}" for k, v in sorted(to_level.items())])
     hard = to_level.get(10)
     base_hit = [v for v in base if v is not None]
     ok = (hard is not None and base_hit and all(v is not None for v in hard)
           and np.mean(hard) <= K_COST * np.mean(base_hit))
-    rows.append(Row("The cost of hypotheses", "(not in the paper) more hypotheses cost env steps, "
+    rows.append(Row("The cost of hypotheses" + name, "(not in the paper) more hypotheses cost env steps, "
                     "but not many.", (text + " (env steps to 0.8: 20 consecutive episodes)") if text
                     else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
-    alone = {seeks: [float(r["summary"]["final_mean_reward"]) for r in runs if explorer_alone(r) and seeks_goal(r) == seeks]
-             for seeks in (seeking, not seeking)}
-    crit = f"the frontier explorer alone (a flat DQN at epsilon 1, no update) at most {FAIL}, {regime} explorer"
-    parts = [f"{'goal-seeking' if seeks else 'plain'} explorer {fmt(v)} ({len(v)} runs)" for seeks, v in alone.items() if v]
-    rows.append(Row("Explorer alone", "(not in the paper; a control) exploration alone does not solve the "
-                    "tasks, so what the agent solves, its options and controller learned.",
-                    "; ".join(parts) + " (final mean reward)" if parts else "no run of the explorer alone",
-                    verdict(float(np.mean(alone[seeking])) <= FAIL) if alone[seeking] else "not run", crit))
-    return rows
+    return rows + _explorer_row(runs, name, explorer_alone)
+
+
+def _explorer_row(runs: list[dict[str, Any]], name: str, explorer_alone: Callable[[dict[str, Any]], bool]) -> list[Row]:
+    """The control: the frontier explorer alone must not solve the tasks, or what an agent solves
+    may be the explorer's and not its options' or controller's."""
+    alone = [float(r["summary"]["final_mean_reward"]) for r in runs if explorer_alone(r)]
+    crit = f"the frontier explorer alone (a flat DQN at epsilon 1, no update) at most {FAIL}"
+    return [Row("Explorer alone" + name, "(not in the paper; a control) exploration alone does not solve the "
+                "tasks, so what the agent solves, its options and controller learned.",
+                f"{fmt(alone)} over {len(alone)} runs (final mean reward)" if alone else "no run of the explorer alone",
+                verdict(float(np.mean(alone)) <= FAIL) if alone else "not run", crit)]
 
 
 def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("divdis", "standard")

@@ -31,7 +31,7 @@ from hypcli.agent.visits import load_visited  # noqa: E402
 from hypcli.atomic import atomic_path, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
-from hypcli.experiments.reporting.labels import seeks_goal  # noqa: E402
+from hypcli.experiments.reporting.labels import setting  # noqa: E402
 from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import loading  # noqa: E402
 
@@ -108,7 +108,7 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
                            "selection": run["config"].get("selection", "ppo"),
-                           "explorer": "goal-seeking" if seeks_goal(run) else "plain", "subgoals": {}}
+                           "setting": setting(run), "subgoals": {}}
     for subgoal, members in groups.items():
         if len(members) < 2:
             continue
