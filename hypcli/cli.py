@@ -103,7 +103,7 @@ def float_option(help: str) -> Any:
 
 DQN_SETTINGS = ("count_bonus", "exploration", "count_over", "epsilon_decay_steps",
                 "replay_start_size", "target_update_interval", "epsilon_from_reward",
-                "epsilon_rewards", "torso")
+                "epsilon_rewards", "torso", "explorer_seeks_goal")
 """The options' DQN settings that train-options and run-agent take."""
 
 
