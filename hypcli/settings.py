@@ -62,9 +62,16 @@ def default(cls: type, name: str) -> Any:
     return ...
 
 
+@functools.cache
+def type_hints(cls: type) -> dict[str, Any]:
+    """`typing.get_type_hints(cls)`, resolved once per class (a sweep's plan asks for every
+    cell); callers only read it."""
+    return typing.get_type_hints(cls)
+
+
 def field_type(cls: type, name: str) -> Any:
     """Field `name`'s annotation, resolved, with `X | None` reduced to X."""
-    kind = typing.get_type_hints(cls)[name]
+    kind = type_hints(cls)[name]
     if _is_union(kind):
         kind = next(a for a in typing.get_args(kind) if a is not type(None))
     return kind
@@ -149,7 +156,7 @@ def build(config: type[T], values: Any, what: str, allowed: tuple[str, ...] | No
     unknown = sorted(set(values) - set(known))
     if unknown:
         raise HypError(f"{what}: unknown keys {', '.join(map(str, unknown))} (known: {', '.join(known)})")
-    hints = typing.get_type_hints(config)
+    hints = type_hints(config)
     checked = {k: _typed(hints[k], v, f"{what}: {k}") for k, v in values.items()}
     return config(**checked, **fixed)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
@@ -129,11 +131,17 @@ def preset_text(name: str) -> str:
     return resource.read_text()
 
 
+@functools.lru_cache(maxsize=64)
+def _parse_yaml(text: str) -> Any:
+    """A preset's text parsed once (a sweep's plan loads the preset of every cell)."""
+    return yaml.safe_load(text)
+
+
 def load_preset(name: str, domain: str | None = None) -> ClassifierConfig:
     """A preset as a config (fields it does not set keep their defaults), refusing unknown
     keys, ill-typed values and, with `domain`, a preset for another domain."""
     try:
-        values = yaml.safe_load(preset_text(name)) or {}
+        values = copy.deepcopy(_parse_yaml(preset_text(name))) or {}
     except yaml.YAMLError as exc:
         raise HypError(f"preset {name}: not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(values, dict):

@@ -19,6 +19,7 @@ from typing import Any
 
 from hypcli.errors import HypError
 from hypcli.provenance import jsonable
+from hypcli.settings import type_hints
 
 Inputs = dict[str, tuple[str, dict[str, Any]]]
 
@@ -111,7 +112,7 @@ def make_config(cls: type, params: dict[str, Any], where: str, **fixed: Any) -> 
     An unknown key, a key the sweep sets itself (`fixed`) or a value of the wrong kind is a
     one-line HypError naming `where`.
     """
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     values: dict[str, Any] = {}
     for key, value in params.items():
