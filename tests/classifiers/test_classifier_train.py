@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -196,9 +197,13 @@ def test_dbat_trains_members_in_turn(tmp_path: Path) -> None:
 def test_authors_network_with_dropout_and_batchnorm_resumes_exactly(
         minigrid_labeled: Path, minigrid_unlabeled: Path, tmp_path: Path) -> None:
     """Dropout masks come from a generator seeded per epoch and BatchNorm's statistics are
-    saved, so a resumed run of the authors' network ends with the same weights."""
+    saved, so a resumed run of the authors' network ends with the same weights. On every
+    other labeled state and a quarter of the unlabeled ones: three batches an epoch."""
     domain, data = load_training_data([minigrid_labeled], [minigrid_unlabeled], "OpenRedDoor",
                                       "divdis")
+    data = replace(data, observations=data.observations[::2], labels=data.labels[::2],
+                   unlabeled=data.unlabeled[::4])
+    assert 0 < data.labels.sum() < len(data.labels)
 
     def config():
         return resolve_config(domain, None, method="divdis", members=2, epochs=2, lr=1e-3,

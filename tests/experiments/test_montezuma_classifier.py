@@ -89,22 +89,28 @@ def test_resume_skips_finished_cells(tiny_run: Path) -> None:
         run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **{**TINY, "epochs": 2}))
 
 
-def test_classifier_run_of_the_wrong_domain_is_one_line(tmp_path: Path) -> None:
+def test_classifier_run_of_the_wrong_domain_is_one_line(tiny_run: Path, tmp_path: Path) -> None:
+    """A cell left training whose classifier run is of the other domain is refused in one
+    line. On the module's run (no collection of its own), put back as it was afterwards."""
     from hypcli.classifiers import TrainingData, resolve_config, train_classifiers
 
-    copy = tmp_path / "run"
-    one = {**TINY, "methods": ("cnn",), "room_counts": (1,)}
-    run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **one))
-    record = json.loads((copy / "cells" / "n1-cnn-s0" / "run.json").read_text())
-    (copy / "cells" / "n1-cnn-s0" / "run.json").write_text(json.dumps({**record, "status": "training"}))
-    rng = np.random.default_rng(0)
-    frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
-    labels = np.array([[0], [1]] * 4, dtype=np.int8)
-    train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
-                      TrainingData(frames, labels, ("CollectRedKey",)),
-                      copy / "cells" / "n1-cnn-s0" / "classifier", force=True, show_progress=False)
-    with pytest.raises(HypError) as info:
-        run_montezuma_classifier(MontezumaClassifierConfig(out=copy, **one))
+    kept = tmp_path / "kept"
+    shutil.copytree(tiny_run, kept)
+    try:
+        cell = tiny_run / "cells" / "n1-cnn-s0"
+        record = json.loads((cell / "run.json").read_text())
+        (cell / "run.json").write_text(json.dumps({**record, "status": "training"}))
+        rng = np.random.default_rng(0)
+        frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
+        labels = np.array([[0], [1]] * 4, dtype=np.int8)
+        train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
+                          TrainingData(frames, labels, ("CollectRedKey",)),
+                          cell / "classifier", force=True, show_progress=False)
+        with pytest.raises(HypError) as info:
+            run_montezuma_classifier(MontezumaClassifierConfig(out=tiny_run, **TINY))
+    finally:
+        shutil.rmtree(tiny_run)
+        shutil.copytree(kept, tiny_run)
     message = str(info.value)
     assert "minigrid" in message and "montezuma" in message and "\n" not in message
 
