@@ -37,8 +37,8 @@ def assert_one_line_error(result: subprocess.CompletedProcess | tuple[int, str, 
 
 
 def test_version_and_help(monkeypatch, capsys) -> None:
-    result = hyp("--version")
-    assert result.returncode == 0 and __version__ in result.stdout
+    code, stdout, _ = hyp_in_process(monkeypatch, capsys, "--version")  # the real executable: test_bad_options
+    assert code == 0 and stdout.strip() == f"hyp {__version__}"
     code, stdout, _ = hyp_in_process(monkeypatch, capsys, "--help")
     assert code == 0
     for command in ("collect", "inspect"):
