@@ -48,3 +48,15 @@ def test_a_classifier_cell_costs_epochs_times_member_samples_at_its_networks_rat
     # the same preset with another network is priced at that network's rate
     assert cost("minigrid", "cnn", arch="small") == pytest.approx(
         cost("minigrid", "cnn") * classifier_rate("minigrid") / classifier_rate("small"))
+
+
+def test_an_agent_cell_costs_its_steps_at_the_agent_rate_and_a_flat_dqn_that_never_updates_less(tmp_path: Path) -> None:
+    stage = STAGE_TYPES["run-agent"]
+
+    def cost(**params: object) -> float:
+        return stage.estimate(jsonable(stage.build({"task_seed": 3, "steps": 50_000, **params}, tmp_path)), {})
+
+    assert cost(method="perfect") == pytest.approx(50_000 / RATES["agent_env_steps_per_s"])
+    assert cost(method="flat-dqn") == cost(method="perfect")
+    alone = cost(method="flat-dqn", dqn={"epsilon_start": 1.0, "epsilon_end": 1.0, "replay_start_size": 50_000})
+    assert alone == pytest.approx(50_000 / RATES["agent_env_steps_per_s_no_updates"])

@@ -32,7 +32,8 @@ RATES = {
     "classifier_unlabeled_factor": 1.45,
     "classifier_unlabeled_factor_minigrid": 2.76,
     "classifier_unlabeled_factor_cells-max": 2.04,
-    "agent_env_steps_per_s": 200,  # the demo's 60k-step runs, two at a time on 2 cores
+    "agent_env_steps_per_s": 160,  # 100k-step perfect and planted runs, two at a time on 2 cores
+    "agent_env_steps_per_s_no_updates": 4_800,  # the explorer alone: a flat DQN that never updates
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
 }
@@ -46,7 +47,10 @@ dbat take 1.45x as long per member for their unlabeled batches. minigrid (the `m
 preset, batches of 32) and cells-max (`minigrid-cells`, 64): process CPU seconds per epoch of
 `hyp train-classifiers`, the difference of a short and a longer run so that start-up is left
 out, cnn for the rate and 3-member divdis for that network's unlabeled factor
-(docs/benchmarks.md). Agent: whole `hyp run-agent` runs of `make demo`. Montezuma: collection
+(docs/benchmarks.md). Agent: the process CPU-seconds (each cell's done marker) of the 100k-step
+perfect and planted K=3 cells of doormultikey-planted that ran from start to end (152-170
+steps/s), and of its explorer-alone cells (a flat DQN whose replay never reaches its start
+size, so it never updates: 4,700-4,900 steps/s). Montezuma: collection
 and the option DQN on frame replay (docs/benchmarks.md)."""
 
 SAME_COST = {"minigrid-max": "minigrid"}
@@ -305,7 +309,8 @@ def _run_run_agent(config: dict[str, Any], folder: Path) -> Path:
 
 
 def _estimate_run_agent(config: dict[str, Any], inputs: Inputs) -> float:
-    return config["steps"] / RATES["agent_env_steps_per_s"]
+    updates = config["method"] != "flat-dqn" or config["dqn"]["replay_start_size"] < config["steps"]
+    return config["steps"] / RATES["agent_env_steps_per_s" if updates else "agent_env_steps_per_s_no_updates"]
 
 
 def _build_eval_classifiers(params: dict[str, Any], folder: Path) -> dict[str, Any]:
