@@ -420,7 +420,8 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     rows.append(Row("The cost of hypotheses" + name, "(not in the paper) more hypotheses cost env steps, "
                     "but not many.", (text + " (env steps to 0.8: 20 consecutive episodes)") if text
                     else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
-    return rows + _explorer_row(runs, name, explorer_alone)
+    has_control = not name or any(explorer_alone(r) for r in runs)
+    return rows + (_explorer_row(runs, name, explorer_alone) if has_control else [])
 
 
 def _explorer_row(runs: list[dict[str, Any]], name: str, explorer_alone: Callable[[dict[str, Any]], bool]) -> list[Row]:

@@ -2,19 +2,88 @@
 # ensembles, K=3 members per subgoal, one the true predicate and two decoys (kinds dealt out in
 # turn: location, other, shifted, never, always; hypcli/options/planted.py). PPO's own choice
 # among the 15 options, and the Thompson-sampling member bandit (selection: bandit), beside
-# perfect terminations on the same cells. Tasks 3-9, seeds 0 and 1; seeds 100-199 are never
-# touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
+# perfect terminations on the same cells. The control: the frontier explorer alone (flat, epsilon
+# 1, no update), which with the default goal-seeking explorer solves the tasks by itself, since
+# the state an episode ends in keeps untried actions (hypcli/options/exploration.py); an option
+# at epsilon 1 (a `never` decoy) inherits it. So perfect and planted run again with the plain
+# explorer (explorer_seeks_goal: false), and with the goal-seeking explorer but epsilon decaying
+# from an option's first step (epsilon_from_reward: false, pfrl's and the paper's), so that a decoy
+# that never fires stops exploring and acts on its own Q-values. Tasks 3-9, seeds 0 and 1; seeds
+# 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
-runs: runs/minigrid-planted
+runs: /work/runs/minigrid-planted
 vars:
   steps: 100000
   decoys: mixed
 axes:
-  selection: [ppo, bandit]
+  selection: [ppo]
   task: [3, 4, 5, 6]
   seed: [0]
 stages:
+  - name: planted-plain
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-plain-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
+  - name: perfect-plain
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-plain-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
+  - name: perfect-decay       # epsilon decays from an option's first step
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-decay-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_from_reward: false}
+  - name: planted-decay
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-decay-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_from_reward: false}
+  - name: explorer            # the control: the explorer alone, goal-seeking (the default)
+    type: run-agent
+    over: [seed, task]
+    key: "explorer-t{task}-s{seed}"
+    params: &explorer
+      method: flat-dqn
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}"}
+  - name: explorer-plain      # the explorer alone, an episode's end worth 0
+    type: run-agent
+    over: [seed, task]
+    key: "explorer-plain-t{task}-s{seed}"
+    params:
+      <<: *explorer
+      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}", explorer_seeks_goal: false}
   - name: perfect
     type: run-agent
     over: [seed, task]
@@ -39,7 +108,9 @@ stages:
   - name: figures
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}, {ref: explorer, as: folder},
+             {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder},
+             {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report
