@@ -18,32 +18,9 @@ vars:
   decoys: mixed
 axes:
   selection: [ppo]
-  task: [3, 4, 5, 6]
+  task: [7]
   seed: [0]
 stages:
-  - name: planted-plain
-    type: run-agent
-    over: [selection, seed, task]
-    key: "planted-k3-{selection}-plain-t{task}-s{seed}"
-    params:
-      method: planted
-      planted_k: 3
-      decoys: "{decoys}"
-      selection: "{selection}"
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
-      dqn: {explorer_seeks_goal: false}
-  - name: perfect-plain
-    type: run-agent
-    over: [seed, task]
-    key: "perfect-plain-t{task}-s{seed}"
-    params:
-      method: perfect
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
-      dqn: {explorer_seeks_goal: false}
   - name: perfect-decay       # epsilon decays from an option's first step
     type: run-agent
     over: [seed, task]
@@ -67,51 +44,3 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
-  - name: explorer            # the control: the explorer alone, goal-seeking (the default)
-    type: run-agent
-    over: [seed, task]
-    key: "explorer-t{task}-s{seed}"
-    params: &explorer
-      method: flat-dqn
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
-      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}"}
-  - name: explorer-plain      # the explorer alone, an episode's end worth 0
-    type: run-agent
-    over: [seed, task]
-    key: "explorer-plain-t{task}-s{seed}"
-    params:
-      <<: *explorer
-      dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}", explorer_seeks_goal: false}
-  - name: perfect
-    type: run-agent
-    over: [seed, task]
-    key: "perfect-t{task}-s{seed}"
-    params:
-      method: perfect
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
-  - name: planted
-    type: run-agent
-    over: [selection, seed, task]
-    key: "planted-k3-{selection}-t{task}-s{seed}"
-    params:
-      method: planted
-      planted_k: 3
-      decoys: "{decoys}"
-      selection: "{selection}"
-      seed: "{seed}"
-      task_seed: "{task}"
-      steps: "{steps}"
-  - name: figures
-    type: plot-minigrid
-    params:
-      runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}, {ref: explorer, as: folder},
-             {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder},
-             {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder}]
-      subgoal: OpenRedDoor
-      method: planted
-  - name: report
-    type: report
