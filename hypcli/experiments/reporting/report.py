@@ -363,7 +363,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     planted = [float(v) for e in table if e["method"] == "planted" and e["selection"] == "ppo"
                for v in right_pairs([e])]
     if name and not planted:
-        return _explorer_row(runs, name, explorer_alone)
+        return _explorer_row(runs, name)
     rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
 
@@ -421,12 +421,14 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
                     "but not many.", (text + " (env steps to 0.8: 20 consecutive episodes)") if text
                     else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
     has_control = not name or any(explorer_alone(r) for r in runs)
-    return rows + (_explorer_row(runs, name, explorer_alone) if has_control else [])
+    return rows + (_explorer_row(runs, name) if has_control else [])
 
 
-def _explorer_row(runs: list[dict[str, Any]], name: str, explorer_alone: Callable[[dict[str, Any]], bool]) -> list[Row]:
+def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:
     """The control: the frontier explorer alone must not solve the tasks, or what an agent solves
     may be the explorer's and not its options' or controller's."""
+    from hypcli.experiments.reporting.labels import explorer_alone
+
     alone = [float(r["summary"]["final_mean_reward"]) for r in runs if explorer_alone(r)]
     crit = f"the frontier explorer alone (a flat DQN at epsilon 1, no update) at most {FAIL}"
     return [Row("Explorer alone" + name, "(not in the paper; a control) exploration alone does not solve the "
