@@ -22,27 +22,31 @@ def _agent_run(folder: Path, method: str, seed: int, final: float, most_true: fl
     `most_true` / `least_true` of the time (member 0 chosen most), and each hypothesis's
     `timeouts` executions cut by the option timeout, off the subgoal. The visited states say
     member 0 is the accurate one when `most_true` > `least_true`, else member 1, and so is a
-    planted run's true member."""
+    planted run's true member. 40 episodes of 50 steps: in the second half the accurate
+    member runs in the even episodes, which earn `final`, and the others in the odd ones, which
+    earn 0.5 less, so that reward separates the members."""
     folder.mkdir(parents=True)
     task = 3 + seed % 7
-    episodes = [[(i + 1) * 100, final, 100, 5] for i in range(20)]
+    episodes = [[(i + 1) * 50, final if i < 20 or i % 2 == 0 else max(0.0, final - 0.5), 50, 5]
+                for i in range(40)]
     if method.startswith("flat-"):
         skills, choices, term = ["left", "right"], [10, 10], []
     else:
         k = k or (2 if method in ("divdis", "standard") else 1)
+        accurate = 0 if most_true > least_true else 1
         skills = [f"{s}/{j}" for s in SUBGOALS for j in range(k)]
-        choices = [30 if j == 0 else 3 for s in SUBGOALS for j in range(k)]
+        choices = [30 if j == 0 else 12 for s in SUBGOALS for j in range(k)]
         term = []
         for i, name in enumerate(skills):
             rate = most_true if name.endswith("/0") else least_true
             n = choices[i]
-            term += [(i, 1, 1, 1, int(e < round(rate * n)), 4, 10 * e) for e in range(n)]
+            late = [(20 + 2 * (e % 10) + (not name.endswith(f"/{accurate}")) + 1) * 50 - 1 for e in range(n)]
+            term += [(i, 1, 1, 1, int(e < round(rate * n)), 4, late[e]) for e in range(n)]
             term += [(i, 2, 2, 0, 0, 10, 10 * e) for e in range(timeouts)]  # ended by the timeout
         start = make_layout(task).start_state()
         carrying = start.copy()
         carrying[3], carrying[5:7] = 0, -1
         truth = np.array([False, True])  # CollectRedKey on (start, carrying red)
-        accurate = 0 if most_true > least_true else 1
         fires = np.stack([truth if name.endswith(f"/{accurate}") else ~truth for name in skills], axis=1)
         np.savez(folder / "visited.npz", states=np.stack([start, carrying]), count=np.array([1, 1]),
                  fires=fires)
@@ -205,3 +209,5 @@ def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: 
     assert verdicts["Selection"] == "holds" and verdicts["Selection, plain explorer"] == "does not hold"
     assert verdicts["Explorer alone"] == "not run" and verdicts["Explorer alone, plain explorer"] == "holds"
     assert verdicts["Planted K=3 against perfect, plain explorer"] == "not run"  # no perfect run with it
+    assert verdicts["Selection where reward separates"] == "holds"
+    assert verdicts["Selection where reward separates, plain explorer"] == "does not hold"

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hypcli.envs.doormultikey import make_layout
-from hypcli.experiments.reporting.selection import (balanced_accuracy, k_figure, right_pairs,
+from hypcli.experiments.reporting.selection import (MIN_EPISODES, balanced_accuracy, k_figure,
+                                                    late_reward, reward_separates, right_pairs,
                                                     run_selection, selection_figure,
                                                     stays_most_from, steps_to)
 
@@ -73,6 +74,44 @@ def test_run_selection_scores_shares_accuracy_and_the_right_member(tmp_path: Pat
     assert entry["right_tail_share"] == 1.0 and entry["most_chosen_is_right"]
     assert entry["stays_most_from"] == 4990  # its 3rd choice (the 5th in all) breaks the tie
     assert right_pairs([sel]) == [True]
+
+
+def test_late_reward_is_the_mean_over_the_distinct_episodes_a_member_ran_in():
+    skill, episode_of = np.array([0, 0, 1, 0]), np.array([0, 0, 1, 2])
+    rewards = np.array([1.0, 0.0, 0.5])
+    assert late_reward(skill, episode_of, rewards, [0]) == (0.75, 2)  # episode 0 counted once
+    assert late_reward(skill, episode_of, rewards, [0, 1]) == (0.5, 3)
+    assert late_reward(skill, episode_of, rewards, [2]) == (None, 0)
+
+
+def test_reward_separates_only_with_enough_episodes_on_both_sides():
+    many, few = MIN_EPISODES, MIN_EPISODES - 1
+    assert reward_separates((0.9, many), [(0.7, many), (0.95, few)]) is True  # the few do not count
+    assert reward_separates((0.9, many), [(0.85, many)]) is False  # a decoy another option makes up for
+    assert reward_separates((0.9, few), [(0.0, many)]) is None
+    assert reward_separates((0.9, many), [(0.0, few)]) is None
+
+
+def test_run_selection_says_whether_reward_tells_the_members_apart(tmp_path: Path):
+    """In the run's second half m0 runs in the rewarded episodes and m1 in the others: reward
+    separates them; when both run in the same episodes it does not."""
+    planted = {"CollectRedKey": {"true": 0, "members": [{"kind": "true", "variant": 0},
+                                                        {"kind": "never", "variant": 0}]}}
+    run = fake_run(tmp_path, planted)
+    n = 2 * MIN_EPISODES
+    run["records"]["episodes"] = [[10_000 + 100 * (i + 1), 0.9 if i % 2 == 0 else 0.0] for i in range(n)]
+    ends = np.array([e[0] for e in run["records"]["episodes"]])
+    np.savez(tmp_path / "terminations.npz", skill=np.arange(n) % 2, steps=np.full(n, 10), env_step=ends)
+    entry = run_selection(run)["subgoals"]["CollectRedKey"]
+    m0, m1 = entry["members"]
+    assert (m0["late_reward"], m0["late_episodes"]) == (0.9, MIN_EPISODES)
+    assert (m1["late_reward"], m1["late_episodes"]) == (0.0, MIN_EPISODES)
+    assert entry["reward_separates"] is True and entry["right_late_reward"] == 0.9
+    np.savez(tmp_path / "terminations.npz", skill=np.repeat([0, 1], n), steps=np.full(2 * n, 10),
+             env_step=np.tile(ends, 2))
+    assert run_selection(run)["subgoals"]["CollectRedKey"]["reward_separates"] is False
+    assert right_pairs([run_selection(run)], separates=False) == [False]  # m1 chosen as often: not most chosen
+    assert right_pairs([run_selection(run)], separates=True) == []
 
 
 def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):

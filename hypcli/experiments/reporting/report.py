@@ -21,7 +21,8 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
   of the time, the least chosen at most LEAST_TRUE (mean over runs).
 - Selection (`hypcli.experiments.reporting.selection`): in planted runs with PPO's choice,
   the most chosen member of each needed subgoal is the true one in at least MOST_RIGHT of
-  (run, subgoal) pairs; planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
+  (run, subgoal) pairs, and so among the pairs where task reward separates the members
+  (`selection.reward_separates`); planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
   0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
   ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
   members differ by more than DIFFER); otherwise its row says what produced the gap. The
@@ -366,6 +367,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
         return _explorer_row(runs, name)
     rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
+    rows.append(_separates_row([e for e in table if e["method"] == "planted" and e["selection"] == "ppo"], name))
 
     def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
         return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
@@ -422,6 +424,25 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
                     else "no planted runs", verdict(ok) if hard is not None and base_hit else "not run", crit))
     has_control = not name or any(explorer_alone(r) for r in runs)
     return rows + (_explorer_row(runs, name) if has_control else [])
+
+
+def _separates_row(planted: list[dict[str, Any]], name: str) -> Row:
+    """Selection where task reward can tell the members apart: a decoy whose episodes earn as
+    much as the true member's (another option makes up for it) leaves the controller nothing
+    to select by, and is scored apart."""
+    from hypcli.experiments.reporting.selection import MIN_EPISODES, SEPARATES, right_pairs
+
+    split = {sep: [float(v) for v in right_pairs(planted, separates=sep)] for sep in (True, False, None)}
+    words = {True: "reward separates", False: "does not (a decoy's episodes earn within "
+             f"{SEPARATES} of the true member's)", None: "too few late episodes to tell"}
+    text = "; ".join(f"{words[sep]}: {fmt(v)} of {len(v)} pairs" for sep, v in split.items() if v)
+    crit = (f"planted runs, PPO's choice, the (run, subgoal) pairs where the true member's episodes in the "
+            f"run's second half earn at least {SEPARATES} more than every decoy's that ran in {MIN_EPISODES} "
+            f"or more: the most chosen member is the true one in at least {MOST_RIGHT} of them")
+    paper = ("Section 6.4, where it can act: task reward leads the controller to the right member "
+             "when choosing a wrong one costs reward.")
+    return Row("Selection where reward separates" + name, paper, text or "no planted run",
+               verdict(mean_se(split[True])[0] >= MOST_RIGHT) if split[True] else "not run", crit)
 
 
 def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:

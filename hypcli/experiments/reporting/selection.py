@@ -9,7 +9,10 @@ Per run, subgoal and member (from `terminations.npz`, one row per execution, and
   most accurate (every member tied at the best accuracy counts as right);
 - the right member's share of the last `TAIL` of the subgoal's choices, whether it is the most
   chosen at the end, and the first env step from which it stays the most chosen (cumulative
-  choice counts, strictly above every other member's).
+  choice counts, strictly above every other member's);
+- whether task reward can tell the members apart at all: the mean reward of the episodes each
+  member ran in, over the run's second half. Where a decoy's episodes earn as much as the right
+  member's (another option makes up for it), reward gives the controller nothing to select by.
 
 Runs with one member per subgoal have nothing to select and are left out; learned runs
 recorded before `visited.npz` existed have no accuracies and are left out too.
@@ -41,6 +44,12 @@ TAIL = 0.1
 """The closing fraction of a subgoal's choices that the right member's final share is taken over."""
 NEEDED = ("CollectRedKey", "OpenRedDoor", "GoToGoal")
 """The subgoals the task needs, in order."""
+LATE = 0.5
+"""`late_reward`: the fraction of the run (by env step) after which episodes are scored."""
+SEPARATES, MIN_EPISODES = 0.1, 10
+"""Reward separates a subgoal's members when the right members' late episodes earn at least
+SEPARATES more than those of every wrong member that ran in MIN_EPISODES late episodes or more.
+When the right members, or every wrong member, ran in fewer, there is too little to tell."""
 LEVEL, LEVEL_EPISODES = 0.8, 20
 """`steps_to`: the results pages' measure, the first env step at which LEVEL_EPISODES consecutive
 episodes averaged at least LEVEL."""
@@ -82,6 +91,24 @@ def steps_to(episodes: list[list[float]], level: float = LEVEL, n: int = LEVEL_E
     return int(episodes[hit[0] + n - 1][0]) if len(hit) else None
 
 
+def late_reward(skill: np.ndarray, episode_of: np.ndarray, rewards: np.ndarray,
+                members: list[int]) -> tuple[float | None, int]:
+    """The mean reward of the distinct episodes in which any of `members` ran (executions given
+    as their skill and episode index), and how many there were."""
+    episodes = np.unique(episode_of[np.isin(skill, members)])
+    return (float(rewards[episodes].mean()) if len(episodes) else None), int(len(episodes))
+
+
+def reward_separates(right: tuple[float | None, int], wrong: list[tuple[float | None, int]]) -> bool | None:
+    """Whether the right members' late episodes out-earn every often-run wrong member's by
+    SEPARATES; None when the right members, or all the wrong ones, ran in fewer than
+    MIN_EPISODES late episodes."""
+    often = [r for r, n in wrong if n >= MIN_EPISODES]
+    if right[1] < MIN_EPISODES or not often:
+        return None
+    return all(right[0] - r >= SEPARATES - 1e-12 for r in often)
+
+
 def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     """The selection measures of one agent run (a `find_agent_runs` entry); None when it has
     nothing to select or no accuracies to score by."""
@@ -104,6 +131,11 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     truth = predicate_table(visited["states"], layout) if visited is not None else None
     starts_all = term["env_step"] - term["steps"]
     total = int(run["summary"]["steps"])
+    episodes = run["records"]["episodes"]
+    ends = np.array([e[0] for e in episodes], dtype=np.int64)
+    rewards = np.array([e[1] for e in episodes], dtype=float)
+    episode_of = np.searchsorted(ends, term["env_step"], side="left")  # an execution ends inside its episode
+    late = (starts_all >= LATE * total) & (episode_of < len(ends))
     windows = max(1, -(-total // WINDOW))
     out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
@@ -138,6 +170,10 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
                          "choices": int((sequence == m).sum()),
                          "share": float((sequence == m).mean()) if len(sequence) else None,
                          "share_by_window": shares, "balanced_accuracy": acc[j]})
+            rows[-1]["late_reward"], rows[-1]["late_episodes"] = late_reward(
+                term["skill"][late], episode_of[late], rewards, [m])
+        right_late = late_reward(term["skill"][late], episode_of[late], rewards, sorted(right))
+        wrong_late = [(r["late_reward"], r["late_episodes"]) for r in rows if not r["right"]]
         tail = sequence[-max(1, int(round(len(sequence) * TAIL))):] if len(sequence) else sequence
         counts = [int((sequence == m).sum()) for m in members]
         most = members[int(np.argmax(counts))] if len(sequence) else None
@@ -147,7 +183,9 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
             "most_chosen": skills[most] if most is not None else None,
             "most_chosen_is_right": bool(most in right and counts.count(max(counts)) == 1)
             if most is not None else False,
-            "stays_most_from": stays_most_from(sequence, right, members, starts) if len(sequence) else None}
+            "stays_most_from": stays_most_from(sequence, right, members, starts) if len(sequence) else None,
+            "right_late_reward": right_late[0], "right_late_episodes": right_late[1],
+            "reward_separates": reward_separates(right_late, wrong_late)}
     return out if out["subgoals"] else None
 
 
@@ -156,10 +194,13 @@ def selection_table(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [s for s in (run_selection(r) for r in runs) if s is not None]
 
 
-def right_pairs(table: list[dict[str, Any]], subgoals: tuple[str, ...] = NEEDED) -> list[bool]:
-    """Per (run, needed subgoal) pair: whether the most chosen member is the right one."""
+def right_pairs(table: list[dict[str, Any]], subgoals: tuple[str, ...] = NEEDED,
+                separates: bool | None | str = "any") -> list[bool]:
+    """Per (run, needed subgoal) pair: whether the most chosen member is the right one; with
+    `separates` True, False or None, only the pairs whose `reward_separates` is that."""
     return [entry["subgoals"][s]["most_chosen_is_right"] for entry in table for s in subgoals
-            if s in entry["subgoals"]]
+            if s in entry["subgoals"]
+            and (separates == "any" or entry["subgoals"][s].get("reward_separates") is separates)]
 
 
 def selection_figure(table: list[dict[str, Any]], out: Path) -> Path | None:
