@@ -365,7 +365,8 @@ def options_folder(path: Path) -> Path:
 @app.command("run-agent")
 @with_settings(AgentConfig, "method", "out", "classifiers", "task_seed", "steps", "seed", "timeout",
                "learning", "mask", "random_start", "options_dir", "max_episode_steps",
-               "checkpoint_every", "planted_k", "decoys", "selection", "policies", "resume", "force",
+               "checkpoint_every", "planted_k", "decoys", "selection", "bandit_discount", "policies",
+               "resume", "force",
                nested={"dqn": DQN_SETTINGS},
                flags={"options_dir": "--options",
                       "random_start": "--random-start/--no-random-start"},

@@ -7,7 +7,10 @@ authors' `BayesianWeighting` weights an option's heads by their successes and fa
 An execution succeeds when its member fired (the option reached a state its hypothesis calls
 the subgoal) and the episode it belongs to later ended with task reward; it fails when it
 timed out, or when the episode ended without reward. Executions are scored at the end of
-their episode. Members whose hypothesis already holds are not drawn (choice masking), and a
+their episode. With a `discount` below 1, a fired execution of a rewarded episode counts as
+`discount ** d` of a success and the rest of a failure, d being the env steps from its end to
+the reward: a member that stops next to the subgoal, whose work a later option then finishes,
+earns less than one that stops where the subgoal holds. Members whose hypothesis already holds are not drawn (choice masking), and a
 subgoal none of whose members may run is masked for the controller.
 """
 
@@ -23,14 +26,16 @@ class MemberBandit:
     of first appearance.
     """
 
-    def __init__(self, names: list[str], seed: int) -> None:
+    def __init__(self, names: list[str], seed: int, discount: float = 1.0) -> None:
         subgoals = list(dict.fromkeys(n.split("/")[0] for n in names))
         self.subgoals = subgoals
         self.groups = [[i for i, n in enumerate(names) if n.split("/")[0] == s] for s in subgoals]
-        self.successes = np.zeros(len(names), dtype=np.int64)
-        self.failures = np.zeros(len(names), dtype=np.int64)
+        self.discount = discount
+        counts = np.int64 if discount == 1 else np.float64  # whole successes, as records always had
+        self.successes = np.zeros(len(names), dtype=counts)
+        self.failures = np.zeros(len(names), dtype=counts)
         self.rng = np.random.default_rng(seed)
-        self.pending: list[tuple[int, bool]] = []  # this episode's (member, fired)
+        self.pending: list[tuple[int, bool, int]] = []  # this episode's (member, fired, env step it ended)
 
     def allowed(self, fires: np.ndarray | None) -> np.ndarray:
         """Per subgoal, whether some member may run (with masking: one that does not hold)."""
@@ -44,17 +49,22 @@ class MemberBandit:
         draws = self.rng.beta(1 + self.successes[members], 1 + self.failures[members])
         return members[int(np.argmax(draws))]
 
-    def executed(self, member: int, fired: bool) -> None:
-        """Member `member` ran; scored when its episode ends."""
-        self.pending.append((member, bool(fired)))
+    def executed(self, member: int, fired: bool, step: int = 0) -> None:
+        """Member `member` ran and ended at env step `step`; scored when its episode ends."""
+        self.pending.append((member, bool(fired), int(step)))
 
-    def episode_end(self, rewarded: bool) -> None:
-        """Score the episode's executions: fired ones succeed when it was rewarded."""
-        for member, fired in self.pending:
-            if fired and rewarded:
+    def episode_end(self, rewarded: bool, step: int = 0) -> None:
+        """Score the episode's executions, the episode having ended at env step `step`: fired
+        ones succeed (by `discount ** steps to the reward`) when it was rewarded."""
+        for member, fired, end in self.pending:
+            if not (fired and rewarded):
+                self.failures[member] += 1
+            elif self.discount == 1:
                 self.successes[member] += 1
             else:
-                self.failures[member] += 1
+                credit = self.discount ** (step - end)
+                self.successes[member] += credit
+                self.failures[member] += 1 - credit
         self.pending = []
 
     def means(self) -> np.ndarray:

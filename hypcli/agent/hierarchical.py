@@ -194,6 +194,9 @@ class AgentConfig:
     selection: str = field(default="ppo", metadata={NEUTRAL: "ppo"})
     """Who picks a subgoal's member: ppo (the controller chooses among all options) or bandit
     (the controller chooses a subgoal, a Thompson-sampling bandit its member)."""
+    bandit_discount: Fraction = field(default=1.0, metadata={NEUTRAL: 1.0})
+    """bandit: a fired member of a rewarded episode earns this to the power of the env steps from
+    its end to the reward (1: a whole success, however far the reward)."""
     policies: Count = field(default=1, metadata={NEUTRAL: 1})
     """Options per termination, each with its own policy (3 with perfect: the redundancy
     control, more policies without a better hypothesis)."""
@@ -205,6 +208,8 @@ class AgentConfig:
         check(self)
         if self.method.startswith("flat-") and self.selection == "bandit":
             raise HypError(f"{self.method} has no options for a bandit to choose among")
+        if self.bandit_discount != 1 and self.selection != "bandit":
+            raise HypError("the bandit discount applies to selection bandit only")
         if self.method.startswith("flat-") and (self.classifiers is not None or
                                                 self.options_dir is not None):
             raise HypError(f"{self.method} uses primitive actions: drop --classifiers/--options")
@@ -276,7 +281,8 @@ class HierarchicalAgent:
                                    f"train, the whole budget of {config.steps}")
             self.skills = list(self.options.options)
             if config.selection == "bandit":
-                self.bandit = MemberBandit([s.name for s in self.skills], config.seed)
+                self.bandit = MemberBandit([s.name for s in self.skills], config.seed,
+                                           config.bandit_discount)
         self.pretrain_steps = self.step
         obs_shape = env.observation_space.shape
         self.exploration = None  # the flat DQN's directed random branch; options have their own
@@ -324,7 +330,7 @@ class HierarchicalAgent:
         self.episode[2] += 1
         rec.choices[idx] += 1
         if self.bandit is not None:
-            self.bandit.executed(idx, ex.fired)
+            self.bandit.executed(idx, ex.fired, self.step)
         if isinstance(skill, Option):
             truth = predicate_table(ex.state[None], env.layout)[skill.termination.subgoal][0]
             rec.terminations.append((idx, int(ex.state[0]), int(ex.state[1]), int(ex.fired),
@@ -340,7 +346,7 @@ class HierarchicalAgent:
         reward, length, decisions = self.episode
         rec.episodes.append((self.step, reward, length, decisions))
         if self.bandit is not None:
-            self.bandit.episode_end(reward > 0)
+            self.bandit.episode_end(reward > 0, self.step)
         self.state = None
         return True
 
@@ -403,7 +409,7 @@ def agent_state(agent: HierarchicalAgent) -> dict[str, Any]:
         "options": agent.options.state() if agent.options is not None else None,
         "bandit": None if bandit is None else {
             "successes": bandit.successes, "failures": bandit.failures, "rng": generator_state(bandit.rng),
-            "pending": [[member, fired] for member, fired in bandit.pending]},
+            "pending": [list(p) for p in bandit.pending]},
         "rng": rng_state()}
 
 
@@ -433,7 +439,7 @@ def load_agent_state(agent: HierarchicalAgent, saved: dict[str, Any]) -> None:
         bandit, b = agent.bandit, saved["bandit"]
         bandit.successes, bandit.failures = b["successes"].copy(), b["failures"].copy()
         load_generator_state(bandit.rng, b["rng"])
-        bandit.pending = [(int(member), bool(fired)) for member, fired in b["pending"]]
+        bandit.pending = [(int(member), bool(fired), int(end)) for member, fired, end in b["pending"]]
     agent.state = saved["state"]
     if agent.state is not None:
         agent.episode = list(saved["episode"])

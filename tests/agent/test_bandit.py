@@ -30,6 +30,19 @@ def test_fired_executions_of_rewarded_episodes_succeed_and_the_rest_fail():
     assert np.allclose(bandit.means()[:3], [2 / 3, 1 / 3, 1 / 3])
 
 
+def test_a_discount_credits_a_fired_member_by_its_distance_to_the_reward():
+    """Two fired members of one rewarded episode, ending 2 and 5 env steps before its reward."""
+    bandit = MemberBandit(NAMES, seed=0, discount=0.5)
+    bandit.executed(0, fired=True, step=10)
+    bandit.executed(1, fired=True, step=13)
+    bandit.executed(2, fired=False, step=14)
+    bandit.episode_end(rewarded=True, step=15)
+    assert np.allclose(bandit.successes[:3], [0.5 ** 5, 0.5 ** 2, 0])
+    assert np.allclose(bandit.failures[:3], [1 - 0.5 ** 5, 1 - 0.5 ** 2, 1])
+    assert bandit.means()[1] > bandit.means()[0] > bandit.means()[2]
+    assert MemberBandit(NAMES, seed=0).successes.dtype == np.int64  # whole successes without one
+
+
 def test_draws_concentrate_on_the_member_that_leads_to_reward():
     """A toy task: an episode is rewarded when the chosen member of A is m1 (and it fired)."""
     bandit = MemberBandit(NAMES, seed=3)

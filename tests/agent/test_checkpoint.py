@@ -42,7 +42,8 @@ def parameters(agent: HierarchicalAgent) -> list[torch.Tensor]:
 @pytest.mark.parametrize("method, extra", [
     ("perfect", {}),                                            # PPO over intra-option DQNs
     ("flat-dqn", {}),                                           # DQN over actions, frontier explorer
-    ("planted", {"selection": "bandit", "learning": "separate", "planted_k": 2}),  # bandit, one DQN each
+    ("planted", {"selection": "bandit", "learning": "separate", "planted_k": 2,
+                 "bandit_discount": 0.9}),  # bandit (credit discounted), one DQN each
 ], ids=["perfect", "flat-dqn", "planted-bandit"])
 def test_a_loaded_agent_goes_on_as_the_original(method: str, extra: dict, tmp_path: Path) -> None:
     """Saved mid-episode (as on Ctrl-C), past its first updates, and loaded into a freshly built

@@ -122,6 +122,7 @@ def test_bandit_learns_the_member_that_leads_to_reward() -> None:
 
 @pytest.mark.parametrize("kw,words", [
     ({"method": "flat-ppo", "selection": "bandit"}, "no options for a bandit"),
+    ({"method": "planted", "bandit_discount": 0.9}, "applies to selection bandit only"),
     ({"method": "planted", "selection": "greedy"}, "unknown selection 'greedy'"),
     ({"method": "planted", "decoys": "sideways"}, "unknown decoy kind 'sideways'"),
     ({"method": "planted", "classifiers": Path("somewhere")}, "drop --classifiers"),
