@@ -8,7 +8,8 @@
 # at epsilon 1 (a `never` decoy) inherits it. So perfect and planted run again with the plain
 # explorer (explorer_seeks_goal: false), and with the goal-seeking explorer but epsilon decaying
 # from an option's first step (epsilon_from_reward: false, pfrl's and the paper's), so that a decoy
-# that never fires stops exploring and acts on its own Q-values. Tasks 3-9, seeds 0 and 1; seeds
+# that never fires stops exploring and acts on its own Q-values; there the bandit runs once more
+# with its credit discounted by the env steps to the reward (bandit_discount). Tasks 3-9, seeds 0 and 1; seeds
 # 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
@@ -105,12 +106,27 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
+  - name: planted-decay-discount  # the bandit, its credit discounted by 0.95 per env step to the reward
+    type: run-agent
+    over: [seed, task]
+    key: "planted-k3-bandit-discount-decay-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: bandit
+      bandit_discount: 0.95
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_from_reward: false}
   - name: figures
     type: plot-minigrid
     params:
       runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}, {ref: explorer, as: folder},
              {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder},
-             {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder}]
+             {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder},
+             {ref: planted-decay-discount, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report

@@ -139,11 +139,12 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
-    assert len(planted) == 84 and {c["planted_k"] for c in planted} == {3}
+    assert len(planted) == 84 + 14 and {c["planted_k"] for c in planted} == {3}
+    assert sum(c.get("bandit_discount", 1) != 1 for c in planted) == 14
     seeks = [c["dqn"].get("explorer_seeks_goal", True) for c in agents("doormultikey-planted")]
     assert seeks.count(False) == 14 + 14 + 28  # explorer alone, perfect and planted, with the plain explorer
     decay = [c["dqn"].get("epsilon_from_reward", True) for c in agents("doormultikey-planted")]
-    assert decay.count(False) == 14 + 28  # perfect and planted, epsilon from an option's first step
+    assert decay.count(False) == 14 + 28 + 14  # perfect, planted and the discounted bandit, epsilon from step 1
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
@@ -160,6 +161,8 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
     assert run_label({"method": "perfect", "config": {"policies": 3}}) == "perfect x3 policies"
     assert run_label({"method": "planted", "config": {"planted_k": 10, "selection": "bandit"}}) \
         == "planted K=10 bandit"
+    assert run_label({"method": "planted", "config": {"selection": "bandit", "bandit_discount": 0.95}}) \
+        == "planted K=3 bandit, discount 0.95"
     assert run_label({"method": "flat-dqn", "config": {"dqn": {"epsilon_end": 1.0}}}) == "explorer alone"
     assert run_label({"method": "flat-dqn", "config": {"dqn": {"epsilon_end": 0.01}}}) == "flat-dqn"
     assert run_label({"method": "perfect", "config": {"dqn": {"explorer_seeks_goal": False,
@@ -174,10 +177,11 @@ def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_fai
         return {"method": method, "task_seed": task, "seed": 0, "config": {"planted_k": 3},
                 "summary": {"final_mean_reward": final}, "records": {"episodes": []}}
 
-    def row(perfect: list[float]):
+    def row(perfect: list[float], extra: list[dict] = ()):
         runs = [run("planted", t, 0.97) for t in (3, 4)] + [run("perfect", t, f)
                                                             for t, f in zip((3, 4), perfect)]
-        return next(r for r in selection_rows(runs, []) if r.claim == "Planted K=3 against perfect")
+        return next(r for r in selection_rows(runs + list(extra), [])
+                    if r.claim == "Planted K=3 against perfect")
 
     above = row([0.0, 0.98])
     assert above.verdict == "planted above perfect"
@@ -185,6 +189,12 @@ def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_fai
     assert "task 4" not in above.measurement.split("does not:")[1]
     assert row([0.95, 0.98]).verdict == "holds"
     assert row([0.95, 0.98]).measurement.count("fails") == 0
+    bandits = []  # each selection rule on a line of its own, the plain bandit apart from the discounted
+    for t, discount, final in ((3, 1.0, 0.5), (3, 0.95, 0.9), (4, 0.95, 0.7)):
+        bandits.append(run("planted", t, final))
+        bandits[-1]["config"].update(selection="bandit", bandit_discount=discount)
+    text = row([0.95, 0.98], bandits).measurement
+    assert "with the bandit 0.500 (one run)" in text and "with the bandit, discount 0.95 0.800 ± 0.100" in text
 
 
 def test_the_agents_table_keeps_a_selection_rule_or_k_on_its_own_row(tmp_path: Path):

@@ -27,6 +27,13 @@ def setting(run: dict[str, Any]) -> str:
         ("" if epsilon_from_reward(run) else ", epsilon from step 1")
 
 
+def selection_rule(config: dict[str, Any]) -> str:
+    """Who picked the members: "ppo", "bandit", or "bandit, discount D" when the bandit's credit
+    was discounted (`AgentConfig.bandit_discount`)."""
+    rule, discount = config.get("selection", "ppo"), float(config.get("bandit_discount", 1.0))
+    return f"{rule}, discount {discount:g}" if rule == "bandit" and discount != 1 else rule
+
+
 def run_label(run: dict[str, Any]) -> str:
     """A run's method, with the settings that make it another line: a planted run's K, a
     selection rule other than PPO's, more than one policy per termination, the explorer alone
@@ -37,7 +44,7 @@ def run_label(run: dict[str, Any]) -> str:
     if label == "planted":
         label += f" K={config.get('planted_k', 3)}"
     if config.get("selection", "ppo") != "ppo":
-        label += f" {config['selection']}"
+        label += f" {selection_rule(config)}"
     if int(config.get("policies", 1)) > 1:
         label += f" x{config['policies']} policies"
     return label + setting(run)

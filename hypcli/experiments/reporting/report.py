@@ -348,7 +348,7 @@ def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> l
 
 def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], name: str) -> list[Row]:
     """`selection_rows` for the runs of one setting (`name`: its label suffix, "" for the defaults)."""
-    from hypcli.experiments.reporting.labels import explorer_alone
+    from hypcli.experiments.reporting.labels import explorer_alone, selection_rule
     from hypcli.experiments.reporting.selection import NEEDED, right_pairs, steps_to
 
     rows = []
@@ -375,7 +375,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
 
     def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
         return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
-                          and r["config"].get("selection", "ppo") == selection)
+                          and selection_rule(r["config"]) == selection)
 
     perfect = finals(lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
     k3 = finals(planted_at(3))
@@ -383,9 +383,9 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     crit = f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks and seeds"
     if common:
         a, b = [k3[c] for c in common], [perfect[c] for c in common]
-        bandit = finals(planted_at(3, "bandit"))
-        extra = f"; with the bandit {fmt([bandit[c] for c in common if c in bandit])}" \
-            if any(c in bandit for c in common) else ""
+        rules = sorted({selection_rule(r["config"]) for r in runs if r["method"] == "planted"} - {"ppo"})
+        extra = "".join(f"; with the {rule} {fmt([b[c] for c in common if c in b])}"
+                        for rule in rules for b in [finals(planted_at(3, rule))] if any(c in b for c in common))
         gap = float(np.mean(a) - np.mean(b))
         # far above perfect is no sign of selection: it names where perfect failed and planted did not
         above = [f"task {t} seed {s}" for t, s in common if perfect[(t, s)] < 0.5 <= k3[(t, s)]]

@@ -34,7 +34,7 @@ from hypcli.agent.visits import load_visited  # noqa: E402
 from hypcli.atomic import atomic_path, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
-from hypcli.experiments.reporting.labels import setting  # noqa: E402
+from hypcli.experiments.reporting.labels import selection_rule, setting  # noqa: E402
 from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import loading  # noqa: E402
 
@@ -139,7 +139,7 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     windows = max(1, -(-total // WINDOW))
     out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
-                           "selection": run["config"].get("selection", "ppo"),
+                           "selection": selection_rule(run["config"]),
                            "setting": setting(run), "subgoals": {}}
     for subgoal, members in groups.items():
         if len(members) < 2:
@@ -236,7 +236,7 @@ def k_figure(runs: list[dict[str, Any]], out: Path) -> tuple[Path, list[dict[str
         if r["method"] not in ("planted", "perfect"):
             continue
         k = int(r["config"].get("planted_k", 1)) if r["method"] == "planted" else 1
-        rows.append({"method": r["method"], "k": k, "selection": r["config"].get("selection", "ppo"),
+        rows.append({"method": r["method"], "k": k, "selection": selection_rule(r["config"]),
                      "task_seed": int(r["task_seed"]), "seed": int(r["seed"]),
                      "steps_to": steps_to(r["records"]["episodes"]), "budget": int(r["summary"]["steps"])})
     if not any(row["method"] == "planted" for row in rows):
