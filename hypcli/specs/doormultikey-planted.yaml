@@ -9,8 +9,9 @@
 # explorer (explorer_seeks_goal: false), and with the goal-seeking explorer but epsilon decaying
 # from an option's first step (epsilon_from_reward: false, pfrl's and the paper's), so that a decoy
 # that never fires stops exploring and acts on its own Q-values; there the bandit runs once more
-# with its credit discounted by the env steps to the reward (bandit_discount). Tasks 3-9, seeds 0 and 1; seeds
-# 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
+# with its credit discounted by the env steps to the reward (bandit_discount); and with both
+# settings together, the plain explorer and epsilon from an option's first step. Tasks 3-9,
+# seeds 0 and 1; seeds 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
 runs: runs/minigrid-planted
@@ -120,13 +121,37 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
+  - name: perfect-plain-decay # both: the plain explorer, and epsilon from an option's first step
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-plain-decay-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+  - name: planted-plain-decay
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-plain-decay-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
   - name: figures
     type: plot-minigrid
     params:
       runs: [{ref: perfect, as: folder}, {ref: planted, as: folder}, {ref: explorer, as: folder},
              {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder},
              {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder},
-             {ref: planted-decay-discount, as: folder}]
+             {ref: planted-decay-discount, as: folder},
+             {ref: perfect-plain-decay, as: folder}, {ref: planted-plain-decay, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report
