@@ -114,6 +114,23 @@ def test_run_selection_says_whether_reward_tells_the_members_apart(tmp_path: Pat
     assert right_pairs([run_selection(run)], separates=True) == []
 
 
+def test_run_selection_says_how_much_of_the_late_run_uses_a_subgoal(tmp_path: Path):
+    """Another option (here GoToGoal's) runs in every late episode and CollectRedKey's members in
+    a quarter of them: the subgoal's late use is 0.25, counted by episode, not by execution."""
+    planted = {"CollectRedKey": {"true": 0, "members": [{"kind": "true", "variant": 0},
+                                                        {"kind": "never", "variant": 0}]}}
+    run = fake_run(tmp_path, planted)
+    run["records"]["skills"].append("GoToGoal/m0")
+    n = 4 * MIN_EPISODES
+    run["records"]["episodes"] = [[10_000 + 100 * (i + 1), 0.9] for i in range(n)]
+    ends = np.array([e[0] for e in run["records"]["episodes"]])
+    crk = np.repeat(ends[: n // 4], 3) - 1  # three executions in each of the first quarter's episodes
+    np.savez(tmp_path / "terminations.npz", skill=np.r_[np.full(n, 2), np.arange(len(crk)) % 2],
+             steps=np.ones(n + len(crk), dtype=int), env_step=np.r_[ends, crk])
+    sel = run_selection(run)
+    assert sel["late_episodes"] == n and sel["subgoals"]["CollectRedKey"]["late_use"] == 0.25
+
+
 def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):
     sel = run_selection(fake_run(tmp_path, None))
     assert [m["right"] for m in sel["subgoals"]["CollectRedKey"]["members"]] == [True, False]

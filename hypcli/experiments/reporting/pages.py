@@ -133,7 +133,8 @@ def sweep_provenance(sweeps: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def page_data(root: Path, rows: list[Any], figures: list[tuple[str, str]],
               runs: list[dict[str, Any]], sweeps: list[dict[str, Any]],
               classifier: dict[str, Any] | None, policy: dict[str, Any] | None,
-              diversity: list[dict[str, Any]] | None) -> dict[str, Any]:
+              diversity: list[dict[str, Any]] | None,
+              selection: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """Everything the page shows, as plain JSON values (the page is rendered from this alone)."""
     from hypcli.experiments.stages.montezuma.classifier import summarize as summarize_classifier
     from hypcli.experiments.stages.montezuma.policy import summarize as summarize_policy
@@ -152,6 +153,7 @@ def page_data(root: Path, rows: list[Any], figures: list[tuple[str, str]],
         "montezuma_classifier": summarize_classifier(classifier["cells"]) if classifier else [],
         "montezuma_policy": summarize_policy(policy["cells"]) if policy else [],
         "diversity": diversity or [],
+        "selection": selection or [],
         "figures": [{"caption": c, "file": f} for c, f in figures],
     }
 
@@ -290,6 +292,36 @@ def _agents(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _selection(data: dict[str, Any]) -> list[str]:
+    rows = data.get("selection", [])  # pages written before the table existed have none
+    if not rows:
+        return []
+    from hypcli.experiments.reporting.selection import NEEDED
+
+    subgoals = [s for s in NEEDED if any(s in r["subgoals"] for r in rows)]
+    lines = ["## Selection per run", "",
+             "For each subgoal the task needs: the most chosen member (a planted member's kind, or "
+             "its name), ✓ when it is the right one; the share of the run's second-half episodes in "
+             "which any member of the subgoal ran; and whether task reward separates its members "
+             "there (yes, no, or too few episodes to tell). A subgoal the controller no longer uses "
+             "has nothing left to select.", ""]
+    words = {True: "separates", False: "does not separate", None: "too few"}
+    body = []
+    for r in rows:
+        cells = []
+        for s in subgoals:
+            c = r["subgoals"].get(s)
+            cells.append("-" if c is None else
+                         f"{c['most_chosen'] or '-'} {'✓' if c['right'] else '✗'}, used "
+                         f"{_pct(c['late_use'])}, {words[c['separates']]}")
+        body.append([r["run"], str(r["task"]), str(r["seed"]), *cells])
+    return lines + _table(["run", "task", "seed", *subgoals], body)
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.0f}%"
+
+
 def _method_order(method: str) -> tuple[int, str]:
     from hypcli.experiments.reporting.plots import METHOD_ORDER
 
@@ -366,7 +398,7 @@ def _montezuma(data: dict[str, Any]) -> list[str]:
 def render_page(data: dict[str, Any]) -> str:
     """The page's markdown, from its JSON alone: the same JSON gives the same bytes."""
     lines = ["# hypcli report: the paper's claims, checked", "", *_header(data), "",
-             *_claims(data), *_agents(data), *_classifiers(data), *_montezuma(data)]
+             *_claims(data), *_agents(data), *_selection(data), *_classifiers(data), *_montezuma(data)]
     if data["figures"]:
         lines += ["## Figures", ""]
     for f in data["figures"]:

@@ -333,6 +333,25 @@ def _label(entry: dict[str, Any]) -> str:
     return f"{entry['method']}{k} ({entry['selection']}{entry.get('setting', '')})"
 
 
+def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The page's per-run selection table: for each needed subgoal, the most chosen member (its
+    planted kind, or its name), whether it is right, the subgoal's late use and whether reward
+    separates its members."""
+    from hypcli.experiments.reporting.selection import NEEDED
+
+    def most(entry: dict[str, Any]) -> str | None:
+        member = next((m for m in entry["members"] if m["name"] == entry["most_chosen"]), None)
+        return None if member is None else member["kind"] or member["name"]
+
+    return [{"run": _label(e), "task": e["task_seed"], "seed": e["seed"],
+             "subgoals": {s: {"most_chosen": most(e["subgoals"][s]),
+                              "right": e["subgoals"][s]["most_chosen_is_right"],
+                              "late_use": e["subgoals"][s].get("late_use"),
+                              "separates": e["subgoals"][s].get("reward_separates")}
+                          for s in NEEDED if s in e["subgoals"]}}
+            for e in sorted(table, key=lambda e: (_label(e), e["task_seed"], e["seed"]))]
+
+
 def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[Row]:
     """The selection claim, planted K=3 against perfect, the cost of hypotheses and the explorer
     alone: one row each under the default agent settings, and one more per other `setting` that
@@ -574,5 +593,5 @@ def write_report(root: Path, out: Path) -> Path:
             figures.append(("Diversity study: best member against the diversity weight", "diversity.png"))
     diversity = json.loads(study[1].read_text())["rows"] if study is not None else None
     sweeps = sweep_records(root)
-    return write_page(out, page_data(root, rows, figures, runs, sweeps, classifier, policy, diversity),
-                      sweeps)
+    return write_page(out, page_data(root, rows, figures, runs, sweeps, classifier, policy, diversity,
+                                     selection_per_run(selection)), sweeps)

@@ -12,7 +12,11 @@ Per run, subgoal and member (from `terminations.npz`, one row per execution, and
   choice counts, strictly above every other member's);
 - whether task reward can tell the members apart at all: the mean reward of the episodes each
   member ran in, over the run's second half. Where a decoy's episodes earn as much as the right
-  member's (another option makes up for it), reward gives the controller nothing to select by.
+  member's (another option makes up for it), reward gives the controller nothing to select by;
+- whether the controller still uses the subgoal: the share of the second half's episodes in which
+  any of its members ran. An option's policy learns whatever leads to its own subgoal, so one
+  (GoToGoal's, which opens the door on its way) can do the work of the subgoals before it, and
+  which of their members is most chosen then decides nothing.
 
 Runs with one member per subgoal have nothing to select and are left out; learned runs
 recorded before `visited.npz` existed have no accuracies and are left out too.
@@ -136,11 +140,12 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     rewards = np.array([e[1] for e in episodes], dtype=float)
     episode_of = np.searchsorted(ends, term["env_step"], side="left")  # an execution ends inside its episode
     late = (starts_all >= LATE * total) & (episode_of < len(ends))
+    late_total = len(np.unique(episode_of[late]))
     windows = max(1, -(-total // WINDOW))
     out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
                            "selection": selection_rule(run["config"]),
-                           "setting": setting(run), "subgoals": {}}
+                           "setting": setting(run), "late_episodes": late_total, "subgoals": {}}
     for subgoal, members in groups.items():
         if len(members) < 2:
             continue
@@ -177,8 +182,10 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
         tail = sequence[-max(1, int(round(len(sequence) * TAIL))):] if len(sequence) else sequence
         counts = [int((sequence == m).sum()) for m in members]
         most = members[int(np.argmax(counts))] if len(sequence) else None
+        used = len(np.unique(episode_of[late & mine]))
         out["subgoals"][subgoal] = {
             "members": rows, "choices": int(len(sequence)),
+            "late_use": used / late_total if late_total else None,
             "right_tail_share": float(np.isin(tail, list(right)).mean()) if len(tail) else None,
             "most_chosen": skills[most] if most is not None else None,
             "most_chosen_is_right": bool(most in right and counts.count(max(counts)) == 1)
