@@ -185,6 +185,8 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
     assert run_label({"method": "perfect", "config": {"dqn": {"explorer_seeks_goal": False,
                                                               "epsilon_from_reward": False}}}) \
         == "perfect, plain explorer, epsilon from step 1"
+    separate = {"learning": "separate", "dqn": {"epsilon_from_reward": False}}
+    assert run_label({"method": "planted", "config": separate}) == "planted K=3, epsilon from step 1, separate learning"
 
 
 def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_failures():

@@ -22,9 +22,12 @@ def epsilon_from_reward(run: dict[str, Any]) -> bool:
 
 def setting(run: dict[str, Any]) -> str:
     """The agent settings, other than the defaults, that change what an option that never fires
-    does: the plain explorer, epsilon decay from an option's first step ("" for the defaults)."""
+    does (the plain explorer, epsilon decay from an option's first step) or what an option learns
+    from (separate learning: its own executions only); "" for the defaults."""
+    learning = run["config"].get("learning", "intra")
     return ("" if seeks_goal(run) else ", plain explorer") + \
-        ("" if epsilon_from_reward(run) else ", epsilon from step 1")
+        ("" if epsilon_from_reward(run) else ", epsilon from step 1") + \
+        ("" if learning == "intra" else f", {learning} learning")
 
 
 def selection_rule(config: dict[str, Any]) -> str:
