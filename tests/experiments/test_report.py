@@ -211,6 +211,8 @@ def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: 
     assert verdicts["Planted K=3 against perfect, plain explorer"] == "not run"  # no perfect run with it
     assert verdicts["Selection where reward separates"] == "holds"
     assert verdicts["Selection where reward separates, plain explorer"] == "does not hold"
+    assert verdicts["Selection where the subgoal is used"] == "holds"
+    assert verdicts["Selection where the subgoal is used, plain explorer"] == "does not hold"
     page = (tmp_path / "out" / "report.md").read_text()
     table = page.split("## Selection per run")[1].split("##")[0]
     assert "| planted K=3 (ppo, plain explorer) | 4 | 1 | never ✗, used 100%, separates |" in table

@@ -129,6 +129,7 @@ def test_run_selection_says_how_much_of_the_late_run_uses_a_subgoal(tmp_path: Pa
              steps=np.ones(n + len(crk), dtype=int), env_step=np.r_[ends, crk])
     sel = run_selection(run)
     assert sel["late_episodes"] == n and sel["subgoals"]["CollectRedKey"]["late_use"] == 0.25
+    assert right_pairs([sel], used=True) == [] and len(right_pairs([sel], used=False)) == 1  # below USED
 
 
 def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):

@@ -22,7 +22,8 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
 - Selection (`hypcli.experiments.reporting.selection`): in planted runs with PPO's choice,
   the most chosen member of each needed subgoal is the true one in at least MOST_RIGHT of
   (run, subgoal) pairs, and so among the pairs where task reward separates the members
-  (`selection.reward_separates`); planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
+  (`selection.reward_separates`) and among those whose subgoal the controller still uses
+  (`selection.USED`); planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
   0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
   ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
   members differ by more than DIFFER); otherwise its row says what produced the gap. The
@@ -387,6 +388,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
     rows.append(_separates_row([e for e in table if e["method"] == "planted" and e["selection"] == "ppo"], name))
+    rows.append(_used_row([e for e in table if e["method"] == "planted" and e["selection"] == "ppo"], name))
 
     def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
         return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
@@ -462,6 +464,25 @@ def _separates_row(planted: list[dict[str, Any]], name: str) -> Row:
              "when choosing a wrong one costs reward.")
     return Row("Selection where reward separates" + name, paper, text or "no planted run",
                verdict(mean_se(split[True])[0] >= MOST_RIGHT) if split[True] else "not run", crit)
+
+
+def _used_row(planted: list[dict[str, Any]], name: str) -> Row:
+    """Selection among the subgoals the controller still uses: an option's policy can do the work
+    of the subgoals before its own (GoToGoal's fetches the key and opens the door), and the most
+    chosen member of a subgoal nobody runs any more decides nothing."""
+    from hypcli.experiments.reporting.selection import USED, right_pairs
+
+    used = [float(v) for v in right_pairs(planted, used=True)]
+    unused = right_pairs(planted, used=False)
+    text = (f"{fmt(used)} of {len(used)} pairs; {len(unused)} pairs whose subgoal is no longer used left out"
+            if used or unused else "")
+    crit = (f"planted runs, PPO's choice, the (run, subgoal) pairs whose members ran in at least {USED} of the "
+            f"episodes of the run's second half: the most chosen member is the true one in at least "
+            f"{MOST_RIGHT} of them")
+    paper = ("Section 6.4, where it matters: among the subgoals the controller still runs, task reward "
+             "leads it to the right member.")
+    return Row("Selection where the subgoal is used" + name, paper, text or "no planted run",
+               verdict(mean_se(used)[0] >= MOST_RIGHT) if used else "not run", crit)
 
 
 def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:

@@ -54,6 +54,10 @@ SEPARATES, MIN_EPISODES = 0.1, 10
 """Reward separates a subgoal's members when the right members' late episodes earn at least
 SEPARATES more than those of every wrong member that ran in MIN_EPISODES late episodes or more.
 When the right members, or every wrong member, ran in fewer, there is too little to tell."""
+USED = 0.5
+"""A subgoal is still used when its members ran in at least this share of the run's second-half
+episodes (`late_use`). The uses measured so far lie far from it on both sides (the "Selection per
+run" table of docs/results/minigrid-planted-decay), so a bar anywhere between splits the same pairs."""
 LEVEL, LEVEL_EPISODES = 0.8, 20
 """`steps_to`: the results pages' measure, the first env step at which LEVEL_EPISODES consecutive
 episodes averaged at least LEVEL."""
@@ -202,12 +206,17 @@ def selection_table(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def right_pairs(table: list[dict[str, Any]], subgoals: tuple[str, ...] = NEEDED,
-                separates: bool | None | str = "any") -> list[bool]:
+                separates: bool | None | str = "any", used: bool | None = None) -> list[bool]:
     """Per (run, needed subgoal) pair: whether the most chosen member is the right one; with
-    `separates` True, False or None, only the pairs whose `reward_separates` is that."""
+    `separates` True, False or None, only the pairs whose `reward_separates` is that; with `used`
+    True or False, only the pairs whose subgoal is (or is not) still used (`USED`)."""
+    def still_used(entry: dict[str, Any]) -> bool:
+        return (entry.get("late_use") or 0.0) >= USED
+
     return [entry["subgoals"][s]["most_chosen_is_right"] for entry in table for s in subgoals
             if s in entry["subgoals"]
-            and (separates == "any" or entry["subgoals"][s].get("reward_separates") is separates)]
+            and (separates == "any" or entry["subgoals"][s].get("reward_separates") is separates)
+            and (used is None or still_used(entry["subgoals"][s]) is used)]
 
 
 def selection_figure(table: list[dict[str, Any]], out: Path) -> Path | None:
