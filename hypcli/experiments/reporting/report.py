@@ -457,13 +457,11 @@ def _separates_row(planted: list[dict[str, Any]], name: str) -> Row:
     words = {True: "reward separates", False: "does not (a decoy's episodes earn within "
              f"{SEPARATES} of the true member's)", None: "too few late episodes to tell"}
     text = "; ".join(f"{words[sep]}: {fmt(v)} of {len(v)} pairs" for sep, v in split.items() if v)
-    crit = (f"planted runs, PPO's choice, the (run, subgoal) pairs where the true member's episodes in the "
-            f"run's second half earn at least {SEPARATES} more than every decoy's that ran in {MIN_EPISODES} "
-            f"or more: the most chosen member is the true one in at least {MOST_RIGHT} of them")
+    which = (f"where the true member's episodes in the run's second half earn at least {SEPARATES} more "
+             f"than every decoy's that ran in {MIN_EPISODES} or more")
     paper = ("Section 6.4, where it can act: task reward leads the controller to the right member "
              "when choosing a wrong one costs reward.")
-    return Row("Selection where reward separates" + name, paper, text or "no planted run",
-               verdict(mean_se(split[True])[0] >= MOST_RIGHT) if split[True] else "not run", crit)
+    return _pairs_row("Selection where reward separates" + name, paper, text, split[True], which)
 
 
 def _used_row(planted: list[dict[str, Any]], name: str) -> Row:
@@ -476,13 +474,19 @@ def _used_row(planted: list[dict[str, Any]], name: str) -> Row:
     unused = right_pairs(planted, used=False)
     text = (f"{fmt(used)} of {len(used)} pairs; {len(unused)} pairs whose subgoal is no longer used left out"
             if used or unused else "")
-    crit = (f"planted runs, PPO's choice, the (run, subgoal) pairs whose members ran in at least {USED} of the "
-            f"episodes of the run's second half: the most chosen member is the true one in at least "
-            f"{MOST_RIGHT} of them")
+    which = f"whose members ran in at least {USED} of the episodes of the run's second half"
     paper = ("Section 6.4, where it matters: among the subgoals the controller still runs, task reward "
              "leads it to the right member.")
-    return Row("Selection where the subgoal is used" + name, paper, text or "no planted run",
-               verdict(mean_se(used)[0] >= MOST_RIGHT) if used else "not run", crit)
+    return _pairs_row("Selection where the subgoal is used" + name, paper, text, used, which)
+
+
+def _pairs_row(claim: str, paper: str, text: str, scored: list[float], which: str) -> Row:
+    """A selection row over a subset of the (run, subgoal) pairs of PPO's planted runs (`which`
+    says which): it holds when the most chosen member is the true one in MOST_RIGHT of them."""
+    crit = (f"planted runs, PPO's choice, the (run, subgoal) pairs {which}: the most chosen member is the "
+            f"true one in at least {MOST_RIGHT} of them")
+    return Row(claim, paper, text or "no planted run",
+               verdict(mean_se(scored)[0] >= MOST_RIGHT) if scored else "not run", crit)
 
 
 def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:
