@@ -1,0 +1,37 @@
+# A variant of the packaged doormultikey-planted: epsilon from an option's first step, seed 1,
+# tasks 4 and 6; PPO's choice beside perfect (the package's stages perfect-decay and planted-decay).
+name: doormultikey-planted
+runs: /work/runs/minigrid-planted-bandit
+vars:
+  steps: 100000
+  decoys: mixed
+axes:
+  selection: [ppo]
+  task: [4, 6]
+  seed: [1]
+stages:
+  - name: perfect-decay
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-decay-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_from_reward: false}
+  - name: planted-decay
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-decay-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {epsilon_from_reward: false}
+  - name: report
+    type: report
