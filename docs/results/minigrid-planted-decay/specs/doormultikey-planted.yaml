@@ -1,5 +1,5 @@
-# A variant of the packaged doormultikey-planted: epsilon from an option's first step, seed 1,
-# tasks 4 and 6; PPO's choice beside perfect (the package's stages perfect-decay and planted-decay).
+# A variant of the packaged doormultikey-planted: epsilon from an option's first step, seed 0,
+# tasks 5 and 7; PPO's choice beside perfect (the package's stages perfect-decay and planted-decay).
 name: doormultikey-planted
 runs: /work/runs/minigrid-planted-bandit
 vars:
@@ -7,8 +7,8 @@ vars:
   decoys: mixed
 axes:
   selection: [ppo]
-  task: [4, 6]
-  seed: [1]
+  task: [5, 7]
+  seed: [0]
 stages:
   - name: perfect-decay
     type: run-agent
