@@ -56,8 +56,9 @@ SEPARATES more than those of every wrong member that ran in MIN_EPISODES late ep
 When the right members, or every wrong member, ran in fewer, there is too little to tell."""
 USED = 0.5
 """A subgoal is still used when its members ran in at least this share of the run's second-half
-episodes (`late_use`): the controller runs it in most episodes. Most uses measured so far lie far
-from the bar on either side (the "Selection per run" table of docs/results/minigrid-planted-decay)."""
+episodes (`late_use`): the controller runs it in most episodes. Some measured uses lie close to
+the bar (the "Selection per run" table of docs/results/minigrid-planted-decay), so read the row
+beside that table."""
 LEVEL, LEVEL_EPISODES = 0.8, 20
 """`steps_to`: the results pages' measure, the first env step at which LEVEL_EPISODES consecutive
 episodes averaged at least LEVEL."""
