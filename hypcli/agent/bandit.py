@@ -10,8 +10,9 @@ timed out, or when the episode ended without reward. Executions are scored at th
 their episode. With a `discount` below 1, a fired execution of a rewarded episode counts as
 `discount ** d` of a success and the rest of a failure, d being the env steps from its end to
 the reward: a member that stops next to the subgoal, whose work a later option then finishes,
-earns less than one that stops where the subgoal holds. Members whose hypothesis already holds are not drawn (choice masking), and a
-subgoal none of whose members may run is masked for the controller.
+earns less than one that stops where the subgoal holds. Members whose hypothesis already holds
+are not drawn (choice masking), and a subgoal none of whose members may run is masked for the
+controller.
 """
 
 from __future__ import annotations
@@ -57,14 +58,9 @@ class MemberBandit:
         """Score the episode's executions, the episode having ended at env step `step`: fired
         ones succeed (by `discount ** steps to the reward`) when it was rewarded."""
         for member, fired, end in self.pending:
-            if not (fired and rewarded):
-                self.failures[member] += 1
-            elif self.discount == 1:
-                self.successes[member] += 1
-            else:
-                credit = self.discount ** (step - end)
-                self.successes[member] += credit
-                self.failures[member] += 1 - credit
+            credit = self.discount ** (step - end) if fired and rewarded else 0.0
+            self.successes[member] += credit  # whole counts when the discount is 1
+            self.failures[member] += 1 - credit
         self.pending = []
 
     def means(self) -> np.ndarray:

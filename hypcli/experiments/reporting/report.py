@@ -381,14 +381,14 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
         groups.setdefault(_label(entry), []).append(entry)
     parts = [f"{label}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
              for label, g in sorted(groups.items()) if right_pairs(g)]
-    planted = [float(v) for e in table if e["method"] == "planted" and e["selection"] == "ppo"
-               for v in right_pairs([e])]
+    by_ppo = [e for e in table if e["method"] == "planted" and e["selection"] == "ppo"]
+    planted = [float(v) for v in right_pairs(by_ppo)]
     if name and not planted:
         return _explorer_row(runs, name)
     rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
-    rows.append(_separates_row([e for e in table if e["method"] == "planted" and e["selection"] == "ppo"], name))
-    rows.append(_used_row([e for e in table if e["method"] == "planted" and e["selection"] == "ppo"], name))
+    rows.append(_separates_row(by_ppo, name))
+    rows.append(_used_row(by_ppo, name))
 
     def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
         return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])

@@ -145,7 +145,8 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     rewards = np.array([e[1] for e in episodes], dtype=float)
     episode_of = np.searchsorted(ends, term["env_step"], side="left")  # an execution ends inside its episode
     late = (starts_all >= LATE * total) & (episode_of < len(ends))
-    late_total = len(np.unique(episode_of[late]))
+    late_skill, late_episode = term["skill"][late], episode_of[late]
+    late_total = len(np.unique(late_episode))
     windows = max(1, -(-total // WINDOW))
     out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
@@ -181,13 +182,13 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
                          "share": float((sequence == m).mean()) if len(sequence) else None,
                          "share_by_window": shares, "balanced_accuracy": acc[j]})
             rows[-1]["late_reward"], rows[-1]["late_episodes"] = late_reward(
-                term["skill"][late], episode_of[late], rewards, [m])
-        right_late = late_reward(term["skill"][late], episode_of[late], rewards, sorted(right))
+                late_skill, late_episode, rewards, [m])
+        right_late = late_reward(late_skill, late_episode, rewards, sorted(right))
         wrong_late = [(r["late_reward"], r["late_episodes"]) for r in rows if not r["right"]]
         tail = sequence[-max(1, int(round(len(sequence) * TAIL))):] if len(sequence) else sequence
         counts = [int((sequence == m).sum()) for m in members]
         most = members[int(np.argmax(counts))] if len(sequence) else None
-        used = len(np.unique(episode_of[late & mine]))
+        used = late_reward(late_skill, late_episode, rewards, members)[1]
         out["subgoals"][subgoal] = {
             "members": rows, "choices": int(len(sequence)),
             "late_use": used / late_total if late_total else None,
