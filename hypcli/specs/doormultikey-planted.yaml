@@ -10,7 +10,9 @@
 # from an option's first step (epsilon_from_reward: false, pfrl's and the paper's), so that a decoy
 # that never fires stops exploring and acts on its own Q-values; there the bandit runs once more
 # with its credit discounted by the env steps to the reward (bandit_discount); and with both
-# settings together, the plain explorer and epsilon from an option's first step. Tasks 3-9,
+# settings together, the plain explorer and epsilon from an option's first step, once more with
+# PPO's advantages left unstandardised (ppo: standardize_advantages: false), whose standardised
+# zero-reward advantages may be what drifts its choice before any reward. Tasks 3-9,
 # seeds 0 and 1; seeds 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
@@ -144,6 +146,31 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+  - name: perfect-plain-raw   # as perfect-plain-decay, PPO's advantages not standardised
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-plain-decay-raw-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+      ppo: {standardize_advantages: false}
+  - name: planted-plain-raw
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-plain-decay-raw-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+      ppo: {standardize_advantages: false}
   - name: figures
     type: plot-minigrid
     params:
@@ -151,7 +178,8 @@ stages:
              {ref: explorer-plain, as: folder}, {ref: perfect-plain, as: folder}, {ref: planted-plain, as: folder},
              {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder},
              {ref: planted-decay-discount, as: folder},
-             {ref: perfect-plain-decay, as: folder}, {ref: planted-plain-decay, as: folder}]
+             {ref: perfect-plain-decay, as: folder}, {ref: planted-plain-decay, as: folder},
+             {ref: perfect-plain-raw, as: folder}, {ref: planted-plain-raw, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report

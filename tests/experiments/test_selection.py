@@ -157,12 +157,14 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
-    assert len(planted) == 112 + 14 and {c["planted_k"] for c in planted} == {3}
+    assert len(planted) == 140 + 14 and {c["planted_k"] for c in planted} == {3}
     assert sum(c.get("bandit_discount", 1) != 1 for c in planted) == 14
     seeks = [c["dqn"].get("explorer_seeks_goal", True) for c in agents("doormultikey-planted")]
-    assert seeks.count(False) == 14 + 14 + 28 + 14 + 28  # explorer alone, perfect and planted, with the plain explorer (and epsilon from step 1)
+    assert seeks.count(False) == 14 + 14 + 28 + 2 * (14 + 28)  # explorer alone, perfect and planted, with the plain explorer (and epsilon from step 1, with and without raw advantages)
     decay = [c["dqn"].get("epsilon_from_reward", True) for c in agents("doormultikey-planted")]
-    assert decay.count(False) == 14 + 28 + 14 + 14 + 28  # perfect, planted and the discounted bandit, epsilon from step 1 (and the plain explorer)
+    assert decay.count(False) == 14 + 28 + 14 + 2 * (14 + 28)  # perfect, planted and the discounted bandit, epsilon from step 1 (and the plain explorer, with and without raw advantages)
+    raw = [c for c in agents("doormultikey-planted") if not c["ppo"].get("standardize_advantages", True)]
+    assert len(raw) == 14 + 28
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
@@ -188,6 +190,9 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
         == "perfect, plain explorer, epsilon from step 1"
     separate = {"learning": "separate", "dqn": {"epsilon_from_reward": False}}
     assert run_label({"method": "planted", "config": separate}) == "planted K=3, epsilon from step 1, separate learning"
+    raw = {"dqn": {"explorer_seeks_goal": False}, "ppo": {"standardize_advantages": False}}
+    assert run_label({"method": "planted", "config": raw}) == "planted K=3, plain explorer, raw advantages"
+    assert run_label({"method": "planted", "config": {"ppo": {"standardize_advantages": True}}}) == "planted K=3"
 
 
 def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_failures():

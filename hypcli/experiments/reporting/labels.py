@@ -22,12 +22,16 @@ def epsilon_from_reward(run: dict[str, Any]) -> bool:
 
 def setting(run: dict[str, Any]) -> str:
     """The agent settings, other than the defaults, that change what an option that never fires
-    does (the plain explorer, epsilon decay from an option's first step) or what an option learns
-    from (separate learning: its own executions only); "" for the defaults."""
-    learning = run["config"].get("learning", "intra")
+    does (the plain explorer, epsilon decay from an option's first step), what an option learns
+    from (separate learning: its own executions only) or how the controller weighs its choices
+    (raw advantages: PPO's not standardised); "" for the defaults."""
+    config = run["config"]
+    learning = config.get("learning", "intra")
+    raw = not config.get("ppo", {}).get("standardize_advantages", True)
     return ("" if seeks_goal(run) else ", plain explorer") + \
         ("" if epsilon_from_reward(run) else ", epsilon from step 1") + \
-        ("" if learning == "intra" else f", {learning} learning")
+        ("" if learning == "intra" else f", {learning} learning") + \
+        (", raw advantages" if raw else "")
 
 
 def selection_rule(config: dict[str, Any]) -> str:
