@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hypcli.envs.doormultikey import make_layout
-from hypcli.experiments.reporting.selection import (MIN_EPISODES, balanced_accuracy, k_figure,
+from hypcli.experiments.reporting.selection import (MIN_EPISODES, balanced_accuracy, choice_perplexity,
+                                                    choices_figure, k_figure,
                                                     late_reward, reward_separates, right_pairs,
                                                     run_selection, selection_figure,
                                                     stays_most_from, steps_to)
@@ -232,3 +234,20 @@ def test_the_agents_table_keeps_a_selection_rule_or_k_on_its_own_row(tmp_path: P
 
     rows = agent_rows([run({"planted_k": 3}), run({"planted_k": 3, "selection": "bandit"})], tmp_path)
     assert sorted(r["method"] for r in rows) == ["planted K=3", "planted K=3 bandit"]
+
+
+def test_choice_perplexity_is_the_number_of_options_a_choice_is_spread_over():
+    skill = np.r_[np.arange(4).repeat(5), np.full(20, 2)]  # window 1: four options evenly; window 2: one
+    env_step = np.r_[np.arange(1, 21), np.arange(101, 121)]
+    assert choice_perplexity(skill, env_step, 5, total=300, window=100) == pytest.approx([4.0, 1.0, None])
+    two = choice_perplexity(np.array([0, 0, 0, 1]), np.array([1, 2, 3, 4]), 2, total=10, window=10)[0]
+    assert two == pytest.approx(np.exp(-(0.75 * np.log(0.75) + 0.25 * np.log(0.25))))
+
+
+def test_choices_figure_draws_runs_over_options_and_leaves_flat_runs_out(tmp_path: Path):
+    run = fake_run(tmp_path, None)
+    flat = dict(run, records=dict(run["records"], skills=["left", "right"]))
+    assert choices_figure([flat], tmp_path) is None
+    path = choices_figure([run, flat], tmp_path)
+    rows = json.loads((tmp_path / "choices.json").read_text())["runs"]
+    assert path.is_file() and len(rows) == 1 and rows[0]["options"] == len(run["records"]["skills"])

@@ -202,9 +202,10 @@ def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedK
                  method: str | None = None) -> tuple[list[Path], list[dict[str, Any]]]:
     """Figure 5 always; Figure 6 when a run with several hypotheses per subgoal exists, and its
     selection panel (with selection.json) where such runs have what selection is scored by;
-    the K figure when planted runs exist. `root` is a folder of agent runs, or a list of them."""
-    from hypcli.experiments.reporting.selection import (k_figure, selection_figure, selection_table,
-                                                        write_selection)
+    the K figure when planted runs exist; the controller's choices when runs over options
+    exist. `root` is a folder of agent runs, or a list of them."""
+    from hypcli.experiments.reporting.selection import (choices_figure, k_figure, selection_figure,
+                                                        selection_table, write_selection)
 
     check_names(subgoal, method)
     runs = [run for folder in (root if isinstance(root, list) else [root])
@@ -222,4 +223,5 @@ def make_figures(root: Path | list[Path], out: Path, subgoal: str = "CollectRedK
         write_selection(selection, out)
         paths += [p for p in (selection_figure(selection, out),) if p is not None]
     paths += [found[0] for found in (k_figure(runs, out),) if found is not None]
+    paths += [p for p in (choices_figure(runs, out),) if p is not None]
     return paths, table

@@ -588,7 +588,8 @@ def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict
         labels = {"figure5.png": "Figure 5: reward over training",
                   "figure6.png": "Figure 6: where the most and least chosen hypotheses terminated",
                   "figure6_selection.png": "Figure 6, selection: choice share against balanced accuracy",
-                  "k_steps.png": "The cost of hypotheses: env steps to 0.8 against K"}
+                  "k_steps.png": "The cost of hypotheses: env steps to 0.8 against K",
+                  "choices.png": "The controller's choices: their perplexity per 10,000 env steps"}
         shown += [(labels[path.name], path.name) for path in paths]
     return shown
 

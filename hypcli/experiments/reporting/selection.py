@@ -38,7 +38,7 @@ from hypcli.agent.visits import load_visited  # noqa: E402
 from hypcli.atomic import atomic_path, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
-from hypcli.experiments.reporting.labels import selection_rule, setting  # noqa: E402
+from hypcli.experiments.reporting.labels import run_label, selection_rule, setting  # noqa: E402
 from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import loading  # noqa: E402
 
@@ -278,6 +278,59 @@ def k_figure(runs: list[dict[str, Any]], out: Path) -> tuple[Path, list[dict[str
     with atomic_path(Path(out) / "k_steps.json") as tmp:
         tmp.write_text(json.dumps({"runs": rows, "provenance": provenance()}, indent=1))
     return path, rows
+
+
+def choice_perplexity(skill: np.ndarray, env_step: np.ndarray, n_skills: int, total: int,
+                      window: int = WINDOW) -> list[float | None]:
+    """The perplexity (exp of the entropy) of the controller's choices in each `window` env
+    steps, by the step each execution ended: n for a uniform choice among n options, 1 for one
+    option alone; None for a window without a choice. Its fall before any reward is PPO
+    following noise (standardised advantages of zero rewards), which starves options."""
+    out: list[float | None] = []
+    for start in range(0, total, window):
+        counts = np.bincount(skill[(env_step > start) & (env_step <= start + window)], minlength=n_skills)
+        if not counts.sum():
+            out.append(None)
+            continue
+        p = counts[counts > 0] / counts.sum()
+        out.append(float(np.exp(-(p * np.log(p)).sum())))
+    return out
+
+
+def choices_figure(runs: list[dict[str, Any]], out: Path) -> Path | None:
+    """choices.png: the perplexity of each option run's choices per `WINDOW` env steps, one line
+    per run, a colour per setting; also choices.json. None without runs over options."""
+    rows = []
+    for run in runs:
+        skills = run["records"]["skills"]
+        if not any("/" in name for name in skills):
+            continue
+        with loading(Path(run["folder"]), "an agent run's records"):
+            with np.load(Path(run["folder"]) / "terminations.npz") as npz:
+                skill, env_step = npz["skill"], npz["env_step"]
+        rows.append({"label": run_label(run), "task_seed": int(run["task_seed"]), "seed": int(run["seed"]),
+                     "options": len(skills), "window": WINDOW,
+                     "perplexity": choice_perplexity(skill, env_step, len(skills), int(run["summary"]["steps"]))})
+    if not rows:
+        return None
+    labels = sorted({row["label"] for row in rows})
+    colours = dict(zip(labels, plt.get_cmap("tab10").colors * 3))
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label in labels:
+        for i, row in enumerate(r for r in rows if r["label"] == label):
+            x = [(j + 0.5) * WINDOW for j, v in enumerate(row["perplexity"]) if v is not None]
+            y = [v for v in row["perplexity"] if v is not None]
+            ax.plot(x, y, color=colours[label], alpha=0.8, label=label if i == 0 else None)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel(f"perplexity of choices per {WINDOW:,} env steps")
+    ax.set_title("The controller's choices (uniform among n options: n)", fontsize=10)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(out) / "choices.png"
+    save_png(fig, path, dpi=120)
+    with atomic_path(Path(out) / "choices.json") as tmp:
+        tmp.write_text(json.dumps({"runs": rows, "provenance": provenance()}, indent=1))
+    return path
 
 
 def write_selection(table: list[dict[str, Any]], out: Path) -> Path:
