@@ -1,21 +1,15 @@
-# DoorMultiKey at demo scale: the `minigrid-cells` classifier preset (pooled over grid cells;
-# the small-CNN `minigrid-demo` is still runnable with --set preset=minigrid-demo), six agents on
-# held-out tasks 4 and 6, two seeds each. Those two tasks were chosen because perfect
-# terminations solve them in every setting and seed measured (pages minigrid-planted and
-# minigrid-planted-decay), so the demo's outcome does not hang on which way one run falls; task
-# 3, which perfect fails in every setting measured, is left to `doormultikey-tasks`.
+# DoorMultiKey at demo scale: 2 seeds (tasks 3 and 4), the `minigrid-cells` classifier preset (pooled over grid cells; the small-CNN `minigrid-demo` is still runnable with --set preset=minigrid-demo).
 # Run: hyp sweep doormultikey-demo   (hyp sweep doormultikey-demo --dry-run lists the cells and their cost)
 # Options are not pretrained: they learn inside the agent, so every method gets the same
 # env-step budget, {steps}. Agent settings other than method, seed, task and steps are
-# AgentConfig's defaults. Classifier seed s serves the agents of seed s on both tasks.
+# AgentConfig's defaults. Seed s runs on held-out task 3 + s mod 7.
 name: doormultikey-demo
 runs: runs/minigrid-demo
 vars:
-  steps: 50000              # env steps per agent run, every method
+  steps: 60000              # env steps per agent run, every method
   preset: minigrid-cells    # classifier preset (hypcli/presets/): the one that transfers
 axes:
   seed: [0, 1]
-  task: [4, 6]
   method: [perfect, cnn, standard, divdis, flat-dqn, flat-ppo]
 stages:
   - name: labeled             # task 0, labeled
@@ -48,12 +42,12 @@ stages:
       data: [{ref: test}]
   - name: agent
     type: run-agent
-    over: [method, task, seed]
-    key: "{method}-t{task}-s{seed}"
+    over: [method, seed]
+    key: "{method}-t{3 + seed % 7}-s{seed}"
     params:
       method: "{method}"
       seed: "{seed}"
-      task_seed: "{task}"
+      task_seed: "{3 + seed % 7}"
       steps: "{steps}"
       classifiers: {ref: classifiers, optional: true}   # none for perfect and the flat baselines
   - name: figures             # Figures 5 and 6
