@@ -12,7 +12,8 @@
 # with its credit discounted by the env steps to the reward (bandit_discount); and with both
 # settings together, the plain explorer and epsilon from an option's first step, once more with
 # PPO's advantages left unstandardised (ppo: standardize_advantages: false), whose standardised
-# zero-reward advantages may be what drifts its choice before any reward. Tasks 3-9,
+# zero-reward advantages drift its choice before any reward; perfect with raw advantages under
+# the defaults too. Tasks 3-9,
 # seeds 0 and 1; seeds 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
@@ -146,6 +147,16 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+  - name: perfect-raw         # the defaults, PPO's advantages not standardised
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-raw-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      ppo: {standardize_advantages: false}
   - name: perfect-plain-raw   # as perfect-plain-decay, PPO's advantages not standardised
     type: run-agent
     over: [seed, task]
@@ -179,7 +190,8 @@ stages:
              {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder},
              {ref: planted-decay-discount, as: folder},
              {ref: perfect-plain-decay, as: folder}, {ref: planted-plain-decay, as: folder},
-             {ref: perfect-plain-raw, as: folder}, {ref: planted-plain-raw, as: folder}]
+             {ref: perfect-raw, as: folder}, {ref: perfect-plain-raw, as: folder},
+             {ref: planted-plain-raw, as: folder}]
       subgoal: OpenRedDoor
       method: planted
   - name: report

@@ -166,7 +166,7 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     decay = [c["dqn"].get("epsilon_from_reward", True) for c in agents("doormultikey-planted")]
     assert decay.count(False) == 14 + 28 + 14 + 2 * (14 + 28)  # perfect, planted and the discounted bandit, epsilon from step 1 (and the plain explorer, with and without raw advantages)
     raw = [c for c in agents("doormultikey-planted") if not c["ppo"].get("standardize_advantages", True)]
-    assert len(raw) == 14 + 28
+    assert len(raw) == 14 + 14 + 28
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
