@@ -367,7 +367,7 @@ def options_folder(path: Path) -> Path:
                "learning", "mask", "random_start", "options_dir", "max_episode_steps",
                "checkpoint_every", "planted_k", "decoys", "selection", "bandit_discount", "policies",
                "resume", "force",
-               nested={"dqn": DQN_SETTINGS},
+               nested={"dqn": DQN_SETTINGS, "ppo": ("standardize_advantages",)},
                flags={"options_dir": "--options",
                       "random_start": "--random-start/--no-random-start"},
                parse={"options_dir": options_folder})

@@ -90,7 +90,9 @@ class PPOConfig:
     hidden: Count = 128
     """Units of the policy-value network's hidden layer."""
     standardize_advantages: bool = True
-    """Standardise the advantages of each minibatch."""
+    """Standardise each update's advantages (pfrl's default). Before any task reward they are
+    the value net's noise scaled to unit size, and the choice drifts on them, starving options;
+    off, the entropy bonus keeps it even until reward comes (docs/decisions.md)."""
 
     def __post_init__(self) -> None:
         check(self)
@@ -210,6 +212,8 @@ class AgentConfig:
             raise HypError(f"{self.method} has no options for a bandit to choose among")
         if self.bandit_discount != 1 and self.selection != "bandit":
             raise HypError("the bandit discount applies to selection bandit only")
+        if self.method == "flat-dqn" and not self.ppo.standardize_advantages:
+            raise HypError("flat-dqn has no PPO whose advantages to leave raw: drop --no-standardize-advantages")
         if self.method.startswith("flat-") and (self.classifiers is not None or
                                                 self.options_dir is not None):
             raise HypError(f"{self.method} uses primitive actions: drop --classifiers/--options")
