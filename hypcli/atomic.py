@@ -173,6 +173,18 @@ def save_png(fig: Any, path: Path, dpi: int) -> Path:
     return path
 
 
+def save_figure(fig: Any, path: Path, numbers: dict[str, Any], dpi: int = 120) -> Path:
+    """Lay out and write a figure to the PNG `path`, and beside it (`path` with .json) the
+    numbers it draws with their provenance, both atomically."""
+    from hypcli.provenance import provenance
+
+    fig.tight_layout()
+    save_png(fig, path, dpi=dpi)
+    with atomic_path(Path(path).with_suffix(".json")) as tmp:
+        tmp.write_text(json.dumps({**numbers, "provenance": provenance()}, indent=1))
+    return Path(path)
+
+
 def _json_default(value: Any) -> Any:
     if isinstance(value, (np.integer, np.bool_, np.floating)):
         return value.item()

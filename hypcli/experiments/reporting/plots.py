@@ -8,7 +8,6 @@ of one subgoal, where its executions terminated, drawn on the task's grid image.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -19,13 +18,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hypcli.atomic import atomic_path, save_png  # noqa: E402
+from hypcli.atomic import atomic_path, save_figure, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
 from hypcli.experiments.reporting.labels import run_label  # noqa: E402
-from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
 LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "planted": "-.",
@@ -110,11 +108,7 @@ def figure5(runs: list[dict[str, Any]], out: Path, points: int = 50) -> tuple[Pa
     ax.set_ylabel(f"episode reward (mean over last {window:.0f} steps)")
     ax.set_title("DoorMultiKey, held-out tasks: reward over training (band: standard error)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(out) / "figure5.png"
-    save_png(fig, path, dpi=120)
-    with atomic_path(Path(out) / "figure5.json") as tmp:
-        tmp.write_text(json.dumps({"methods": table, "provenance": provenance()}, indent=1))
+    path = save_figure(fig, Path(out) / "figure5.png", {"methods": table})
     with atomic_path(Path(out) / "figure5.csv") as tmp, open(tmp, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=["method", "runs", "final_mean_reward", "final_se", "tasks"])
         writer.writeheader()

@@ -35,7 +35,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hypcli.agent.visits import load_visited  # noqa: E402
-from hypcli.atomic import atomic_path, save_png  # noqa: E402
+from hypcli.atomic import atomic_path, save_figure, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
 from hypcli.experiments.reporting.labels import run_label, selection_rule, setting  # noqa: E402
@@ -272,12 +272,7 @@ def k_figure(runs: list[dict[str, Any]], out: Path) -> tuple[Path, list[dict[str
     ax.set_ylabel(f"env steps to a mean reward of {LEVEL}")
     ax.set_title("The cost of hypotheses", fontsize=10)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(out) / "k_steps.png"
-    save_png(fig, path, dpi=120)
-    with atomic_path(Path(out) / "k_steps.json") as tmp:
-        tmp.write_text(json.dumps({"runs": rows, "provenance": provenance()}, indent=1))
-    return path, rows
+    return save_figure(fig, Path(out) / "k_steps.png", {"runs": rows}), rows
 
 
 def choice_perplexity(skill: np.ndarray, env_step: np.ndarray, n_skills: int, total: int,
@@ -325,12 +320,7 @@ def choices_figure(runs: list[dict[str, Any]], out: Path) -> Path | None:
     ax.set_ylabel(f"perplexity of choices per {WINDOW:,} env steps")
     ax.set_title("The controller's choices (uniform among n options: n)", fontsize=10)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(out) / "choices.png"
-    save_png(fig, path, dpi=120)
-    with atomic_path(Path(out) / "choices.json") as tmp:
-        tmp.write_text(json.dumps({"runs": rows, "provenance": provenance()}, indent=1))
-    return path
+    return save_figure(fig, Path(out) / "choices.png", {"runs": rows})
 
 
 def write_selection(table: list[dict[str, Any]], out: Path) -> Path:
