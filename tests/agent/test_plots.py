@@ -26,12 +26,14 @@ def test_figures_from_runs(tmp_path: Path) -> None:
                               grid_size=6, steps=250, seed=seed, timeout=10, max_episode_steps=40,
                               dqn=DQNConfig(replay_start_size=100)), show_progress=False)
     paths, table = make_figures(tmp_path / "runs", tmp_path / "fig", method="perfect")
-    assert [p.name for p in paths] == ["figure5.png", "figure6.png"]
+    assert [p.name for p in paths] == ["figure5.png", "figure6.png", "choices.png"]  # choices: the perfect runs' options
     assert all(p.stat().st_size > 10_000 for p in paths)
     assert [row["method"] for row in table] == ["perfect", "flat-ppo"]
     assert table[0]["runs"] == 2 and table[0]["tasks"] == [3]
     saved = json.loads((tmp_path / "fig" / "figure5.json").read_text())
     assert saved["methods"] == table
+    choices = json.loads((tmp_path / "fig" / "choices.json").read_text())["runs"]
+    assert [row["label"] for row in choices] == ["perfect", "perfect"]
     runs = find_agent_runs(tmp_path / "runs")
     unfinished = tmp_path / "runs" / "flat-ppo-s0" / "run.json"
     record = json.loads(unfinished.read_text())
