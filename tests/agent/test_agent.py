@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
-from hypcli.agent.hierarchical import CHECKPOINT, TERMINATION_FIELDS
+from hypcli.agent.hierarchical import CHECKPOINT, TERMINATION_FIELDS, PPOConfig, make_ppo
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
@@ -44,6 +44,31 @@ def test_ppo_over_options_learns_the_sequence() -> None:
     first, last = episodes[:20], episodes[-20:]
     assert np.mean([e[3] for e in last]) < np.mean([e[3] for e in first]) / 2  # fewer decisions
     assert np.mean([e[1] for e in last]) > 0.85  # reaches the goal quickly (optimum ~0.95)
+
+
+def choice_perplexity_without_reward(standardize: bool, decisions: int = 2000, choices: int = 12) -> float:
+    """The perplexity of the controller's last 500 choices after `decisions` unrewarded ones in
+    one state, all `choices` allowed (uniform: about `choices`)."""
+    import_pfrl().utils.set_random_seed(0)
+    env = DoorMultiKeyEnv(task_seed=3, size=6)
+    env.reset()
+    ppo = make_ppo(PPOConfig(standardize_advantages=standardize), choices, env.renderer,
+                   env.observation_space.shape)
+    obs, picks = (env.get_state(), np.ones(choices, dtype=bool)), []
+    for i in range(decisions):
+        picks.append(int(ppo.act(obs)))
+        ppo.observe(obs, 0.0, False, i % 20 == 19)
+    counts = np.bincount(picks[-500:], minlength=choices)
+    p = counts[counts > 0] / counts.sum()
+    return float(np.exp(-(p * np.log(p)).sum()))
+
+
+def test_standardised_advantages_drift_the_choice_before_any_reward_and_raw_ones_do_not() -> None:
+    """With no reward the advantages are the value net's noise: standardised, PPO follows it and
+    its choice narrows (7.8-8.8 of 12 over seeds 0-2 on an AMD EPYC); raw, the entropy bonus
+    keeps it even (11.8-11.9, where 500 uniform draws give about 11.9)."""
+    assert choice_perplexity_without_reward(standardize=True) < 10.0
+    assert choice_perplexity_without_reward(standardize=False) > 11.5
 
 
 def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) -> None:
