@@ -13,7 +13,7 @@
 # settings together, the plain explorer and epsilon from an option's first step, once more with
 # PPO's advantages left unstandardised (ppo: standardize_advantages: false), whose standardised
 # zero-reward advantages drift its choice before any reward; perfect with raw advantages under
-# the defaults too. Tasks 3-9,
+# the defaults too, and perfect and planted with raw advantages and the plain explorer alone. Tasks 3-9,
 # seeds 0 and 1; seeds 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
@@ -157,6 +157,31 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       ppo: {standardize_advantages: false}
+  - name: perfect-raw-plain   # as perfect-plain, PPO's advantages not standardised
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-raw-plain-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
+      ppo: {standardize_advantages: false}
+  - name: planted-raw-plain   # as planted-plain, PPO's advantages not standardised
+    type: run-agent
+    over: [selection, seed, task]
+    key: "planted-k3-{selection}-raw-plain-t{task}-s{seed}"
+    params:
+      method: planted
+      planted_k: 3
+      decoys: "{decoys}"
+      selection: "{selection}"
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {explorer_seeks_goal: false}
+      ppo: {standardize_advantages: false}
   - name: perfect-plain-raw   # as perfect-plain-decay, PPO's advantages not standardised
     type: run-agent
     over: [seed, task]
@@ -190,7 +215,8 @@ stages:
              {ref: perfect-decay, as: folder}, {ref: planted-decay, as: folder},
              {ref: planted-decay-discount, as: folder},
              {ref: perfect-plain-decay, as: folder}, {ref: planted-plain-decay, as: folder},
-             {ref: perfect-raw, as: folder}, {ref: perfect-plain-raw, as: folder},
+             {ref: perfect-raw, as: folder}, {ref: perfect-raw-plain, as: folder},
+             {ref: planted-raw-plain, as: folder}, {ref: perfect-plain-raw, as: folder},
              {ref: planted-plain-raw, as: folder}]
       subgoal: OpenRedDoor
       method: planted

@@ -159,14 +159,14 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     planted = [c for c in agents("doormultikey-planted") if c["method"] == "planted"]
     assert {c["selection"] for c in planted} == {"ppo", "bandit"} and {c["decoys"] for c in planted} == {"mixed"}
     assert {c["task_seed"] for c in planted} == set(range(3, 10)) and {c["seed"] for c in planted} == {0, 1}
-    assert len(planted) == 140 + 14 and {c["planted_k"] for c in planted} == {3}
+    assert len(planted) == 168 + 14 and {c["planted_k"] for c in planted} == {3}
     assert sum(c.get("bandit_discount", 1) != 1 for c in planted) == 14
     seeks = [c["dqn"].get("explorer_seeks_goal", True) for c in agents("doormultikey-planted")]
-    assert seeks.count(False) == 14 + 14 + 28 + 2 * (14 + 28)  # explorer alone, perfect and planted, with the plain explorer (and epsilon from step 1, with and without raw advantages)
+    assert seeks.count(False) == 14 + 3 * (14 + 28) + 14 + 28  # explorer alone; perfect and planted with the plain explorer (with and without raw advantages), and with epsilon from step 1 as well (with and without)
     decay = [c["dqn"].get("epsilon_from_reward", True) for c in agents("doormultikey-planted")]
     assert decay.count(False) == 14 + 28 + 14 + 2 * (14 + 28)  # perfect, planted and the discounted bandit, epsilon from step 1 (and the plain explorer, with and without raw advantages)
     raw = [c for c in agents("doormultikey-planted") if not c["ppo"].get("standardize_advantages", True)]
-    assert len(raw) == 14 + 14 + 28
+    assert len(raw) == 14 + 2 * (14 + 28)
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
     assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
