@@ -310,7 +310,7 @@ def choices_figure(runs: list[dict[str, Any]], out: Path) -> Path | None:
         return None
     labels = sorted({row["label"] for row in rows})
     colours = dict(zip(labels, plt.get_cmap("tab10").colors * 3))
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(10, 4.2))
     for label in labels:
         for i, row in enumerate(r for r in rows if r["label"] == label):
             x = [(j + 0.5) * WINDOW for j, v in enumerate(row["perplexity"]) if v is not None]
@@ -319,7 +319,7 @@ def choices_figure(runs: list[dict[str, Any]], out: Path) -> Path | None:
     ax.set_xlabel("env steps")
     ax.set_ylabel(f"perplexity of choices per {WINDOW:,} env steps")
     ax.set_title("The controller's choices (uniform among n options: n)", fontsize=10)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the lines, not over them
     return save_figure(fig, Path(out) / "choices.png", {"runs": rows})
 
 
