@@ -16,6 +16,7 @@ from hypcli.agent.hierarchical import CHECKPOINT, TERMINATION_FIELDS, PPOConfig,
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.predicates import MINIGRID_SUBGOALS
 from hypcli.errors import HypError
+from hypcli.experiments.reporting.selection import choice_perplexity
 from hypcli.options import DQNConfig
 from hypcli.options.train import TrainOptionsConfig, run_train_options
 from hypcli.options.pfrl_util import import_pfrl
@@ -58,9 +59,7 @@ def choice_perplexity_without_reward(standardize: bool, decisions: int = 2000, c
     for i in range(decisions):
         picks.append(int(ppo.act(obs)))
         ppo.observe(obs, 0.0, False, i % 20 == 19)
-    counts = np.bincount(picks[-500:], minlength=choices)
-    p = counts[counts > 0] / counts.sum()
-    return float(np.exp(-(p * np.log(p)).sum()))
+    return choice_perplexity(np.array(picks[-500:]), np.arange(1, 501), choices, total=500, window=500)[0]
 
 
 def test_standardised_advantages_drift_the_choice_before_any_reward_and_raw_ones_do_not() -> None:

@@ -572,6 +572,7 @@ def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict
     from hypcli.experiments.stages.montezuma.policy import figure4_ladder
     from hypcli.experiments.reporting.plots import make_figures
     from hypcli.experiments.reporting.plots_montezuma import figure2, figure3, figure4
+    from hypcli.experiments.reporting.selection import WINDOW
 
     shown = []
     if classifier is not None:
@@ -589,7 +590,7 @@ def _figures(root: Path, out: Path, runs: list[dict[str, Any]], classifier: dict
                   "figure6.png": "Figure 6: where the most and least chosen hypotheses terminated",
                   "figure6_selection.png": "Figure 6, selection: choice share against balanced accuracy",
                   "k_steps.png": "The cost of hypotheses: env steps to 0.8 against K",
-                  "choices.png": "The controller's choices: their perplexity per 10,000 env steps"}
+                  "choices.png": f"The controller's choices: their perplexity per {WINDOW:,} env steps"}
         shown += [(labels[path.name], path.name) for path in paths]
     return shown
 
