@@ -89,10 +89,11 @@ class PPOConfig:
     """Normalised frames are clipped to +- this."""
     hidden: Count = 128
     """Units of the policy-value network's hidden layer."""
-    standardize_advantages: bool = True
-    """Standardise each update's advantages (pfrl's default). Before any task reward they are
-    the value net's noise scaled to unit size, and the choice drifts on them, starving options;
-    off, the entropy bonus keeps it even until reward comes (docs/decisions.md)."""
+    standardize_advantages: bool = False
+    """Standardise each update's advantages (pfrl's default; ours until the page
+    minigrid-raw-advantages). Before any task reward they are the value net's noise scaled to
+    unit size, and the choice drifts on them, starving options; raw, the entropy bonus keeps it
+    even until reward comes (docs/decisions.md). flat-dqn has no PPO and ignores it."""
 
     def __post_init__(self) -> None:
         check(self)
@@ -212,8 +213,6 @@ class AgentConfig:
             raise HypError(f"{self.method} has no options for a bandit to choose among")
         if self.bandit_discount != 1 and self.selection != "bandit":
             raise HypError("the bandit discount applies to selection bandit only")
-        if self.method == "flat-dqn" and not self.ppo.standardize_advantages:
-            raise HypError("flat-dqn has no PPO whose advantages to leave raw: drop --no-standardize-advantages")
         if self.method.startswith("flat-") and (self.classifiers is not None or
                                                 self.options_dir is not None):
             raise HypError(f"{self.method} uses primitive actions: drop --classifiers/--options")

@@ -14,7 +14,8 @@
 # PPO's advantages left unstandardised (ppo: standardize_advantages: false), whose standardised
 # zero-reward advantages drift its choice before any reward; perfect with raw advantages under
 # the defaults too, and perfect and planted with raw advantages and the plain explorer alone. Tasks 3-9,
-# seeds 0 and 1; seeds 100-199 are never touched. The report's Selection rows read the runs' visited.npz and terminations.npz.
+# seeds 0 and 1; seeds 100-199 are never touched. The stages that ran before raw advantages became
+# the default keep standardised ones (`ppo: *standardised`), so their cells are the pages' runs. The report's Selection rows read the runs' visited.npz and terminations.npz.
 # Run: hyp sweep doormultikey-planted   (--dry-run lists the cells and their cost)
 name: doormultikey-planted
 runs: runs/minigrid-planted
@@ -35,6 +36,7 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+      ppo: &standardised {standardize_advantages: true}   # as these stages ran: the default before raw advantages
   - name: planted
     type: run-agent
     over: [selection, seed, task]
@@ -47,6 +49,7 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+      ppo: *standardised
   - name: explorer            # the control: the explorer alone, goal-seeking (the default)
     type: run-agent
     over: [seed, task]
@@ -57,6 +60,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_start: 1.0, epsilon_end: 1.0, replay_start_size: "{steps}"}
+      ppo: *standardised
   - name: explorer-plain      # the explorer alone, an episode's end worth 0
     type: run-agent
     over: [seed, task]
@@ -74,6 +78,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false}
+      ppo: *standardised
   - name: planted-plain
     type: run-agent
     over: [selection, seed, task]
@@ -87,6 +92,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false}
+      ppo: *standardised
   - name: perfect-decay       # epsilon decays from an option's first step
     type: run-agent
     over: [seed, task]
@@ -97,6 +103,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
+      ppo: *standardised
   - name: planted-decay
     type: run-agent
     over: [selection, seed, task]
@@ -110,6 +117,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
+      ppo: *standardised
   - name: planted-decay-discount  # the bandit, its credit discounted by 0.95 per env step to the reward
     type: run-agent
     over: [seed, task]
@@ -124,6 +132,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {epsilon_from_reward: false}
+      ppo: *standardised
   - name: perfect-plain-decay # both: the plain explorer, and epsilon from an option's first step
     type: run-agent
     over: [seed, task]
@@ -134,6 +143,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+      ppo: *standardised
   - name: planted-plain-decay
     type: run-agent
     over: [selection, seed, task]
@@ -147,6 +157,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {explorer_seeks_goal: false, epsilon_from_reward: false}
+      ppo: *standardised
   - name: perfect-raw         # the defaults, PPO's advantages not standardised
     type: run-agent
     over: [seed, task]

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from hypcli.agent import AgentConfig, HierarchicalAgent, Records, run_agent
-from hypcli.agent.hierarchical import PPOConfig
 from hypcli.agent.bandit import MemberBandit
 from hypcli.agent.visits import VisitCountingEnv, load_visited
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
@@ -124,7 +123,6 @@ def test_bandit_learns_the_member_that_leads_to_reward() -> None:
 @pytest.mark.parametrize("kw,words", [
     ({"method": "flat-ppo", "selection": "bandit"}, "no options for a bandit"),
     ({"method": "planted", "bandit_discount": 0.9}, "applies to selection bandit only"),
-    ({"method": "flat-dqn", "ppo": PPOConfig(standardize_advantages=False)}, "flat-dqn has no PPO"),
     ({"method": "planted", "selection": "greedy"}, "unknown selection 'greedy'"),
     ({"method": "planted", "decoys": "sideways"}, "unknown decoy kind 'sideways'"),
     ({"method": "planted", "classifiers": Path("somewhere")}, "drop --classifiers"),

@@ -192,9 +192,11 @@ def test_runs_of_other_settings_get_their_own_figure5_line():
         == "perfect, plain explorer, epsilon from step 1"
     separate = {"learning": "separate", "dqn": {"epsilon_from_reward": False}}
     assert run_label({"method": "planted", "config": separate}) == "planted K=3, epsilon from step 1, separate learning"
-    raw = {"dqn": {"explorer_seeks_goal": False}, "ppo": {"standardize_advantages": False}}
-    assert run_label({"method": "planted", "config": raw}) == "planted K=3, plain explorer, raw advantages"
-    assert run_label({"method": "planted", "config": {"ppo": {"standardize_advantages": True}}}) == "planted K=3"
+    standardised = {"dqn": {"explorer_seeks_goal": False}, "ppo": {"standardize_advantages": True}}
+    assert run_label({"method": "planted", "config": standardised}) \
+        == "planted K=3, plain explorer, standardised advantages"
+    assert run_label({"method": "planted", "config": {"ppo": {"standardize_advantages": False}}}) == "planted K=3"
+    assert run_label({"method": "flat-dqn", "config": {"ppo": {"standardize_advantages": True}}}) == "flat-dqn"
 
 
 def test_planted_far_above_perfect_is_not_read_as_near_it_and_names_perfects_failures():

@@ -24,14 +24,15 @@ def setting(run: dict[str, Any]) -> str:
     """The agent settings, other than the defaults, that change what an option that never fires
     does (the plain explorer, epsilon decay from an option's first step), what an option learns
     from (separate learning: its own executions only) or how the controller weighs its choices
-    (raw advantages: PPO's not standardised); "" for the defaults."""
+    (standardised advantages, the default before raw ones; every run since the setting existed
+    records it); "" for the defaults."""
     config = run["config"]
     learning = config.get("learning", "intra")
-    raw = not config.get("ppo", {}).get("standardize_advantages", True)
+    standardised = run["method"] != "flat-dqn" and config.get("ppo", {}).get("standardize_advantages", False)
     return ("" if seeks_goal(run) else ", plain explorer") + \
         ("" if epsilon_from_reward(run) else ", epsilon from step 1") + \
         ("" if learning == "intra" else f", {learning} learning") + \
-        (", raw advantages" if raw else "")
+        (", standardised advantages" if standardised else "")
 
 
 def selection_rule(config: dict[str, Any]) -> str:
