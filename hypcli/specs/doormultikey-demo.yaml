@@ -1,15 +1,18 @@
-# DoorMultiKey at demo scale: 2 seeds (tasks 3 and 4), the `minigrid-cells` classifier preset (pooled over grid cells; the small-CNN `minigrid-demo` is still runnable with --set preset=minigrid-demo).
+# DoorMultiKey at demo scale: 4 seeds, two on each of the test tasks 4 and 6, the `minigrid-cells`
+# classifier preset (pooled over grid cells; the small-CNN `minigrid-demo` is still runnable with
+# --set preset=minigrid-demo).
 # Run: hyp sweep doormultikey-demo   (hyp sweep doormultikey-demo --dry-run lists the cells and their cost)
 # Options are not pretrained: they learn inside the agent, so every method gets the same
 # env-step budget, {steps}. Agent settings other than method, seed, task and steps are
-# AgentConfig's defaults. Seed s runs on held-out task 3 + s mod 7.
+# AgentConfig's defaults. Seed s runs on test task 4 + 2 (s mod 2): tasks whose outcome at this
+# budget does not hang on the CPU's float rounding (README, "What the demo should show").
 name: doormultikey-demo
 runs: runs/minigrid-demo
 vars:
   steps: 60000              # env steps per agent run, every method
   preset: minigrid-cells    # classifier preset (hypcli/presets/): the one that transfers
 axes:
-  seed: [0, 1]
+  seed: [0, 1, 2, 3]
   method: [perfect, cnn, standard, divdis, flat-dqn, flat-ppo]
 stages:
   - name: labeled             # task 0, labeled
@@ -43,11 +46,11 @@ stages:
   - name: agent
     type: run-agent
     over: [method, seed]
-    key: "{method}-t{3 + seed % 7}-s{seed}"
+    key: "{method}-t{4 + 2 * (seed % 2)}-s{seed}"
     params:
       method: "{method}"
       seed: "{seed}"
-      task_seed: "{3 + seed % 7}"
+      task_seed: "{4 + 2 * (seed % 2)}"
       steps: "{steps}"
       classifiers: {ref: classifiers, optional: true}   # none for perfect and the flat baselines
   - name: figures             # Figures 5 and 6
