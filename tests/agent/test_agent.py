@@ -33,14 +33,16 @@ def tiny(method: str, out: Path, steps: int = 400, seed: int = 0, **kw) -> Agent
 
 
 def test_ppo_over_options_learns_the_sequence() -> None:
-    """With competent skills, PPO learns to call CollectRedKey -> OpenRedDoor -> GoToGoal."""
+    """With competent skills, PPO learns to call CollectRedKey -> OpenRedDoor -> GoToGoal. With
+    raw advantages (the default) seeds 0-2 reach 0.94 over the last 20 episodes by 2,500 steps
+    and hold it (0.23-0.64 at 1,500; AMD EPYC), so 3,000 leaves a CPU room to learn later."""
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=100)
     env.reset()
     agent = HierarchicalAgent(AgentConfig(method="perfect", out=Path("unused"), grid_size=6), env)
     agent.skills = [PlannerSkill(s, env) for s in MINIGRID_SUBGOALS]
     agent.records = Records([s.name for s in agent.skills])
-    agent.train(1500, show_progress=False)
+    agent.train(3000, show_progress=False)
     episodes = agent.records.episodes
     first, last = episodes[:20], episodes[-20:]
     assert np.mean([e[3] for e in last]) < np.mean([e[3] for e in first]) / 2  # fewer decisions
@@ -92,15 +94,17 @@ def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Pa
     """The defaults end to end: ground-truth options learn inside the agent from nothing
     (intra-option learning, frontier exploration) and PPO over them reaches the goal in most
     of the last 10% of episodes within 6,000 env steps on a 6x6 task, for two seeds. On an
-    AMD EPYC both seeds are at 0.0 after 2,000 steps and at 0.96-0.99 from 4,000 on (0.962
-    and 0.976 at 6,000), so a CPU whose float rounding moves the learning phase by a few
-    hundred steps still passes. The 8x8 task 4 took 35,000 steps and sat at 0.845 there, too
+    AMD EPYC, with raw advantages (the default), both seeds are at 0.0 after 2,000 steps and at
+    0.82-0.98 from 4,000 on: at 6,000, 0.953 and 0.977 (seed 2: 0.964), and with
+    ONEDNN_MAX_CPU_ISA=SSE41 0.982 and 0.895. Raw advantages leave the controller a little
+    random, so a late episode can miss; the bar of 0.8 sits below every value measured from
+    4,000 steps on and far above the 0.0 of a controller that has not learned. The 8x8 task 4 took 35,000 steps and sat at 0.845 there, too
     close to its bar of 0.85 for a test."""
     run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=6000,
                                 seed=seed, checkpoint=False), show_progress=False)
     summary = json.loads((run / "run.json").read_text())["summary"]
     assert summary["steps"] == 6000
-    assert summary["final_mean_reward"] > 0.85
+    assert summary["final_mean_reward"] > 0.8
 
 
 @pytest.fixture(scope="module")

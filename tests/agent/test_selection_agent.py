@@ -93,7 +93,9 @@ def test_bandit_controller_chooses_subgoals_and_records_members(tmp_path: Path) 
 def test_bandit_learns_the_member_that_leads_to_reward() -> None:
     """Competent skills (planners), two per subgoal: the true one, and a decoy that plans to
     another subgoal (CollectGreenKey in CollectRedKey's place: a dead end). The bandit ends
-    up running the true member, and the agent solves the task."""
+    up running the true member, and the agent solves the task. Seeds 0-2 on an AMD EPYC,
+    5,000 steps: the true member's mean 0.35-0.47 against the decoy's 0.007-0.019, and 0.94 over
+    the last 20 episodes from 4,000 steps on (0.41-0.80 at 3,000)."""
     import_pfrl().utils.set_random_seed(0)
     env = DoorMultiKeyEnv(task_seed=3, size=6, max_steps=100)
     env.reset()
@@ -113,7 +115,7 @@ def test_bandit_learns_the_member_that_leads_to_reward() -> None:
     agent.skills = skills
     agent.records = Records([s.name for s in skills])
     agent.bandit = MemberBandit([s.name for s in skills], seed=0)
-    agent.train(3000, show_progress=False)
+    agent.train(5000, show_progress=False)
     true_red = 2 * MINIGRID_SUBGOALS.index("CollectRedKey") + agent.planted["CollectRedKey"]["true"]
     means = agent.bandit.means()
     assert means[true_red] > means[true_red ^ 1] + 0.2

@@ -168,16 +168,16 @@ def test_a_failing_cell_is_retried_reported_and_the_rest_finish(local_ray, tmp_p
 def test_plan_resolves_refs_templates_and_digests(tmp_path) -> None:
     spec = load_spec("doormultikey-demo", runs=tmp_path, overrides={"steps": 1234})
     cells = {c.id: c for c in plan(spec)}
-    assert len([c for c in cells if c.startswith("agent/")]) == 12
-    divdis = cells["agent/divdis-t4-s1"].config
-    assert divdis["steps"] == 1234 and divdis["task_seed"] == 4 and divdis["seed"] == 1
+    assert len([c for c in cells if c.startswith("agent/")]) == 24
+    divdis = cells["agent/divdis-t6-s1"].config
+    assert divdis["steps"] == 1234 and divdis["task_seed"] == 6 and divdis["seed"] == 1
     assert divdis["classifiers"] == str(tmp_path / "classifiers" / "divdis-s1")
-    assert cells["agent/perfect-t3-s0"].config["classifiers"] is None
-    assert cells["agent/flat-ppo-t3-s0"].config["options_dir"] is None
+    assert cells["agent/perfect-t4-s0"].config["classifiers"] is None
+    assert cells["agent/flat-ppo-t4-s2"].config["options_dir"] is None
     assert "train-options" not in {c.stage.type for c in cells.values()}
     other = {c.id: c for c in plan(load_spec("doormultikey-demo", runs=tmp_path,
                                              overrides={"steps": 999}))}
-    assert other["agent/cnn-t3-s0"].digest != cells["agent/cnn-t3-s0"].digest
+    assert other["agent/cnn-t4-s0"].digest != cells["agent/cnn-t4-s0"].digest
     assert other["classifiers/cnn-s0"].digest == cells["classifiers/cnn-s0"].digest
 
 
