@@ -1,9 +1,13 @@
 # The cost of hypotheses (issue 24): planted ensembles with K = 1, 2, 3, 5 and 10 members per
 # subgoal, every decoy of one kind, PPO's choice, beside perfect terminations. `decoys` is the
-# hardest kind the K=3 runs (doormultikey-planted) find: set it with --var decoys=KIND once
-# they have run; `shifted` (the true predicate one cell off, so its option learns to stop next
-# to the key, door or goal) is the default guess. Three test tasks, seeds 0 and 1; seeds
-# 100-199 are never touched. The report draws env steps to 0.8 against K (k_steps.png).
+# hardest kind the K=3 runs (doormultikey-planted) found: `shifted` (the true predicate one cell
+# off, so its option learns to stop next to the key, door or goal) is the OpenRedDoor decoy PPO
+# kept choosing even where reward separated it from the true member (page
+# minigrid-raw-advantages). The regime is the one where planted K=3 solved every task it ran
+# (that page): the plain explorer (an episode's end worth 0) and epsilon from an option's first
+# step, so a member that never fires stops exploring, with PPO's raw advantages (the default).
+# Three test tasks, seeds 0 and 1; seeds 100-199 are never touched. The report draws env steps
+# to 0.8 against K (k_steps.png).
 # Run: hyp sweep doormultikey-planted-k   (--dry-run lists the cells and their cost)
 name: doormultikey-planted-k
 runs: runs/minigrid-planted-k
@@ -24,6 +28,7 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+      dqn: &regime {explorer_seeks_goal: false, epsilon_from_reward: false}
   - name: planted
     type: run-agent
     over: [k, seed, task]
@@ -35,5 +40,6 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+      dqn: *regime
   - name: report
     type: report
