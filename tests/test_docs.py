@@ -253,6 +253,7 @@ def test_a_real_sweeps_page_holds_its_runs_and_regenerates(tiny_sweep: Path, tmp
     from cli_in_process import hyp
 
     from hypcli.experiments.reporting.pages import steps_to
+    from hypcli.provenance import cpu
 
     page = tmp_path / "page"
     code, _, err = hyp(monkeypatch, capsys, "report", tiny_sweep, "--out", page)
@@ -261,6 +262,9 @@ def test_a_real_sweeps_page_holds_its_runs_and_regenerates(tiny_sweep: Path, tmp
     text = (page / "report.md").read_text()
     assert [s["spec"] for s in data["sweeps"]] == ["pages-tiny"] and data["sweeps"][0]["finished"]
     assert data["written"]["cpu_model"] and "- spec [`pages-tiny`](specs/pages-tiny.yaml)" in text
+    [run_cpu] = data["run_cpus"]  # the runs' CPU and the instruction set torch used, in the header
+    assert run_cpu.startswith(f"{cpu()['model']}, torch ") and f"- agent runs made on {run_cpu}\n" in text
+    assert "the sweep record names none" not in text
     assert (page / "specs" / "pages-tiny.yaml").is_file()
     runs = sorted((tiny_sweep / "agent").glob("*/run.json"))
     assert len(data["agents"]) == len(runs) == 6

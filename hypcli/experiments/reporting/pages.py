@@ -54,6 +54,15 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def cpu_text(cpu: dict[str, Any] | None) -> str | None:
+    """A record's CPU as a page names it: the model, the instruction set torch's kernels use, and
+    oneDNN's cap where one was set (ONEDNN_MAX_CPU_ISA); None for a record that names no CPU."""
+    if not cpu:
+        return None
+    cap = f", oneDNN at most {cpu['onednn_max_isa']}" if cpu.get("onednn_max_isa") else ""
+    return f"{cpu.get('model')}, torch {cpu.get('torch_capability')}{cap}"
+
+
 def agent_rows(runs: list[dict[str, Any]], root: Path) -> list[dict[str, Any]]:
     """One row per finished agent run: method (with the settings that make it another line,
     as in Figure 5), task, seed, budget, final reward, steps to 0.8."""
@@ -68,7 +77,8 @@ def agent_rows(runs: list[dict[str, Any]], root: Path) -> list[dict[str, Any]]:
                      "final_mean_reward": float(r["summary"]["final_mean_reward"]),
                      "steps_to_0.8": steps_to(r["records"]["episodes"]),
                      "folder": str(folder.relative_to(root)) if folder.is_relative_to(root) else str(folder),
-                     "git_commit": r.get("provenance", {}).get("git_commit")})
+                     "git_commit": r.get("provenance", {}).get("git_commit"),
+                     "cpu": cpu_text(r.get("provenance", {}).get("cpu"))})
     return sorted(rows, key=lambda row: (row["method"], row["task"], row["seed"]))
 
 
@@ -123,7 +133,8 @@ def sweep_provenance(sweeps: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "estimated_cpu_hours": record["estimated_cpu_hours"],
             "cpu_hours": record["cpu_seconds"] / 3600, "wall_minutes": record["wall_seconds"] / 60,
             "host": m["host"], "platform": m["platform"], "cpus": m["cpus"],
-            "cpu_model": m.get("cpu_model"), "ray": ray_info.get("version"),
+            "cpu_model": m.get("cpu_model") or cpu_text(record["provenance"].get("cpu")),
+            "ray": ray_info.get("version"),
             "nodes": ray_info.get("nodes"), "cluster_cpus": ray_info.get("cluster_cpus"),
             "git_commit": record["provenance"]["git_commit"], "started": record["started"],
             "ended": record.get("finished")})
@@ -147,6 +158,7 @@ def page_data(root: Path, rows: list[Any], figures: list[tuple[str, str]],
                     "host": prov["host"], "cpu_model": cpu_model(), "versions": prov["versions"]},
         "sweeps": sweep_provenance(sweeps),
         "run_commits": sorted({a["git_commit"] for a in agents if a["git_commit"]}),
+        "run_cpus": sorted({a["cpu"] for a in agents if a["cpu"]}),
         "rows": [dict(r.__dict__) for r in rows],
         "agents": agents,
         "classifiers": classifier_rows(Path(root)),
@@ -242,6 +254,8 @@ def _header(data: dict[str, Any]) -> list[str]:
     if data["run_commits"]:
         lines.append("- agent runs made at git commit(s) "
                      + ", ".join(f"`{c}`" for c in data["run_commits"]))
+    if data.get("run_cpus"):
+        lines.append("- agent runs made on " + "; ".join(data["run_cpus"]))
     w = data["written"]
     lines.append(f"- report written {w['created']} on {w['host']} (CPU {w['cpu_model']}) at git "
                  f"commit `{w['git_commit']}`; torch {w['versions'].get('torch', '-')}")
