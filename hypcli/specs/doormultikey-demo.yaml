@@ -5,7 +5,7 @@
 # Options are not pretrained: they learn inside the agent, so every method gets the same
 # env-step budget, {steps}. Agent settings other than method, seed, task and steps are
 # AgentConfig's defaults. Seed s runs on test task 4 + 2 (s mod 2): tasks whose outcome at this
-# budget does not hang on the CPU's float rounding (README, "What the demo should show").
+# budget does not hang on the CPU's float rounding (README, "What `make demo` should show").
 name: doormultikey-demo
 runs: runs/minigrid-demo
 vars:
