@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import platform
 import shutil
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ import numpy as np
 
 from hypcli.errors import HypError
 from hypcli.atomic import write_json, write_text
-from hypcli.provenance import provenance
+from hypcli.provenance import cpu_model, provenance
 
 FORMAT, VERSION = "hypcli.experiments.pages", 1
 PAGE, DATA = "report.md", "report.json"
@@ -41,17 +40,6 @@ def steps_to(episodes: list[list[float]], level: float = SOLVED_AT, window: int 
     means = np.convolve(rewards, np.ones(window) / window, mode="valid")
     hits = np.flatnonzero(means >= level - 1e-12)
     return int(episodes[hits[0] + window - 1][0]) if hits.size else None
-
-
-def cpu_model() -> str:
-    """This machine's CPU model (/proc/cpuinfo's model name; the platform's name elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def cpu_text(cpu: dict[str, Any] | None) -> str | None:
