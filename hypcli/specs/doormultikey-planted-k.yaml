@@ -1,8 +1,9 @@
-# The cost of hypotheses (issue 24): planted ensembles with K = 1, 2, 3, 5 and 10 members per
-# subgoal, every decoy of one kind, PPO's choice, beside perfect terminations. `decoys` is the
-# hardest kind the K=3 runs (doormultikey-planted) found: `shifted` (the true predicate one cell
-# off, so its option learns to stop next to the key, door or goal) is the OpenRedDoor decoy PPO
-# kept choosing even where reward separated it from the true member (page
+# The cost of hypotheses (issue 24): planted ensembles with K = 2, 3, 5 and 10 members per
+# subgoal, every decoy of one kind, PPO's choice, beside perfect terminations, which are K = 1:
+# a planted ensemble of one member is perfect record for record (tests/agent), so it is not run
+# twice. `decoys` is the hardest kind the K=3 runs (doormultikey-planted) found: `shifted` (the
+# true predicate one cell off, so its option learns to stop next to the key, door or goal) is the
+# OpenRedDoor decoy PPO kept choosing even where reward separated it from the true member (page
 # minigrid-raw-advantages). The regime is the one where planted K=3 solved every task it ran
 # (that page): the plain explorer (an episode's end worth 0) and epsilon from an option's first
 # step, so a member that never fires stops exploring, with PPO's raw advantages (the default).
@@ -15,7 +16,7 @@ vars:
   steps: 100000
   decoys: shifted
 axes:
-  k: [1, 2, 3, 5, 10]
+  k: [2, 3, 5, 10]
   task: [4, 6, 9]
   seed: [0, 1]
 stages:

@@ -80,6 +80,18 @@ def test_policy_copies_give_every_termination_several_options(tmp_path: Path) ->
                               if m["balanced_accuracy"] is not None)
 
 
+def test_a_planted_ensemble_of_one_member_is_perfect_record_for_record(tmp_path: Path) -> None:
+    """K=1 holds only the true member, so a sweep over K takes perfect's runs as its K=1."""
+    def records(method: str) -> dict:
+        out = run_agent(tiny(method, tmp_path / method, steps=800, planted_k=1), show_progress=False)
+        return json.loads((out / "records.json").read_text())
+
+    perfect, planted = records("perfect"), records("planted")
+    assert [s.split("/")[0] for s in perfect["skills"]] == [s.split("/")[0] for s in planted["skills"]]
+    assert len(perfect["episodes"]) > 3
+    assert (perfect["choices"], perfect["episodes"]) == (planted["choices"], planted["episodes"])
+
+
 def test_bandit_controller_chooses_subgoals_and_records_members(tmp_path: Path) -> None:
     out = run_agent(tiny("planted", tmp_path / "b", steps=400, selection="bandit"), show_progress=False)
     records = json.loads((out / "records.json").read_text())

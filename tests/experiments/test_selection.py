@@ -168,7 +168,7 @@ def test_the_selection_specs_plan_the_cells_the_issue_asks_for(tmp_path: Path):
     raw = [c for c in agents("doormultikey-planted") if not c["ppo"].get("standardize_advantages", True)]
     assert len(raw) == 14 + 2 * (14 + 28)
     ks = [c for c in agents("doormultikey-planted-k") if c["method"] == "planted"]
-    assert sorted({c["planted_k"] for c in ks}) == [1, 2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
+    assert sorted({c["planted_k"] for c in ks}) == [2, 3, 5, 10] and len({c["task_seed"] for c in ks}) == 3
     redundancy = agents("doormultikey-redundancy")
     assert sorted({c["policies"] for c in redundancy}) == [1, 3] and len(redundancy) == 28
     paper = agents("doormultikey-paper-regime")
