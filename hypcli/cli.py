@@ -263,7 +263,8 @@ PRESET = "the preset's"
 @app.command("train-classifiers")
 @with_settings(ClassifierConfig, "subgoals", "method", "seed", "preset", "arch", "members", "lr",
                "diversity_weight", "marginal_weight", "l2", "batch_size", "unlabeled_batch_size",
-               "epochs", "class_weights", "threads", "patch_lookup", flags={"subgoals": "--subgoal"},
+               "epochs", "class_weights", "threads", "patch_lookup",
+               flags={"subgoals": "--subgoal", "patch_lookup": "--patch-lookup/--no-patch-lookup"},
                omitted={"subgoals": "all", "method": "divdis", "seed": "0",
                         "preset": "the data's domain", "threads": "torch's",
                         **{name: PRESET for name in PRESET_KEYS}},

@@ -12,3 +12,6 @@ batch_size: 32          # labeled samples per step (the authors' code)
 unlabeled_batch_size: 32  # unlabeled samples per step (divdis, dbat)
 epochs: 200             # passes over the labeled data (dbat: per member); the authors' MiniGrid agent config
 class_weights: balanced # balanced: positives and negatives weigh the same; none: unweighted
+patch_lookup: true      # the first two convolutions run on the data's distinct patches: the same
+                        # network, float rounding aside, at a third (cnn) to a tenth (divdis) of
+                        # the CPU per epoch (docs/benchmarks.md); --no-patch-lookup turns it off

@@ -136,6 +136,10 @@ def test_print_config_is_a_preset(minigrid_labeled: Path, tmp_path: Path, monkey
     code, stdout, _ = hyp(monkeypatch, capsys, "train-classifiers", "--labeled", minigrid_labeled,
                           "--method", "standard", "--preset", preset, "--l2", "0", "--print-config")
     assert code == 0 and "members: 4" in stdout and "lr: 0.003" in stdout and "l2: 0.0" in stdout
+    assert "patch_lookup: true" in stdout  # the minigrid preset's
+    code, stdout, _ = hyp(monkeypatch, capsys, "train-classifiers", "--labeled", minigrid_labeled,
+                          "--method", "cnn", "--no-patch-lookup", "--print-config")
+    assert code == 0 and "patch_lookup: false" in stdout
     one_line_error(hyp(monkeypatch, capsys, "train-classifiers", "--labeled", minigrid_labeled,
                        "--preset", "montezuma", "--method", "cnn"), "montezuma")
 

@@ -19,6 +19,7 @@ def test_paper_presets() -> None:
         (5e-4, 3e-4, 6, 5e-4, 64, "nature")
     assert {"minigrid", "minigrid-demo", "montezuma"} <= set(preset_names())
     assert mg.marginal_weight == mz.marginal_weight == 0.0  # the paper has no marginal regulariser
+    assert mg.patch_lookup and not mz.patch_lookup  # DoorMultiKey frames repeat their patches
 
 
 def test_command_line_overrides_preset(tmp_path: Path) -> None:

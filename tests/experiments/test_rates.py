@@ -35,19 +35,24 @@ def test_a_classifier_cell_costs_epochs_times_member_samples_at_its_networks_rat
                               "method": method, **more}, tmp_path)
         return stage.estimate(config, inputs)
 
-    # the authors' network at the minigrid preset's 200 epochs, one CNN per subgoal
+    # the authors' network at the minigrid preset's 200 epochs, one CNN per subgoal, trained
+    # by the patch lookup (the preset's), or by the convolutions
     assert cost("minigrid", "cnn") == pytest.approx(200 * states * 5 / RATES[
+        "classifier_member_samples_per_s_minigrid_patches"])
+    assert cost("minigrid", "cnn", patch_lookup=False) == pytest.approx(200 * states * 5 / RATES[
         "classifier_member_samples_per_s_minigrid"])
     assert cost("minigrid-cells", "cnn") == pytest.approx(15 * states * 5 / RATES[
         "classifier_member_samples_per_s_cells-max"])
     # 3 members, and the unlabeled batches at the network's own factor
     assert cost("minigrid", "divdis") == pytest.approx(
-        3 * RATES["classifier_unlabeled_factor_minigrid"] * cost("minigrid", "cnn"))
+        3 * RATES["classifier_unlabeled_factor_minigrid_patches"] * cost("minigrid", "cnn"))
+    assert cost("minigrid", "divdis", patch_lookup=False) == pytest.approx(
+        3 * RATES["classifier_unlabeled_factor_minigrid"] * cost("minigrid", "cnn", patch_lookup=False))
     assert cost("minigrid-demo", "dbat") == pytest.approx(
         3 * RATES["classifier_unlabeled_factor"] * cost("minigrid-demo", "cnn"))
     # the same preset with another network is priced at that network's rate
-    assert cost("minigrid", "cnn", arch="small") == pytest.approx(
-        cost("minigrid", "cnn") * classifier_rate("minigrid") / classifier_rate("small"))
+    assert cost("minigrid", "cnn", arch="small", patch_lookup=False) == pytest.approx(
+        cost("minigrid", "cnn", patch_lookup=False) * classifier_rate("minigrid") / classifier_rate("small"))
 
 
 def test_an_agent_cell_costs_its_steps_at_the_agent_rate_and_a_flat_dqn_that_never_updates_less(tmp_path: Path) -> None:

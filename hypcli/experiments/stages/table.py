@@ -32,6 +32,8 @@ RATES = {
     "classifier_unlabeled_factor": 1.45,
     "classifier_unlabeled_factor_minigrid": 2.76,
     "classifier_unlabeled_factor_cells-max": 2.04,
+    "classifier_member_samples_per_s_minigrid_patches": 4_040,  # minigrid with patch_lookup
+    "classifier_unlabeled_factor_minigrid_patches": 1.46,
     "agent_env_steps_per_s": 160,  # 100k-step perfect and planted runs, two at a time on 2 cores
     "agent_env_steps_per_s_no_updates": 4_800,  # the explorer alone: a flat DQN that never updates
     "montezuma_collect_states_per_s": 1_455,
@@ -47,7 +49,7 @@ dbat take 1.45x as long per member for their unlabeled batches. minigrid (the `m
 preset, batches of 32) and cells-max (`minigrid-cells`, 64): process CPU seconds per epoch of
 `hyp train-classifiers`, the difference of a short and a longer run so that start-up is left
 out, cnn for the rate and 3-member divdis for that network's unlabeled factor
-(docs/benchmarks.md). Agent: the process CPU-seconds (each cell's done marker) of the 100k-step
+(docs/benchmarks.md); minigrid_patches, the same with `patch_lookup` on. Agent: the process CPU-seconds (each cell's done marker) of the 100k-step
 perfect and planted K=3 cells of doormultikey-planted that ran from start to end (152-170
 steps/s), and of its explorer-alone cells (a flat DQN whose replay never reaches its start
 size, so it never updates: 4,700-4,900 steps/s). Montezuma: collection
@@ -58,10 +60,15 @@ SAME_COST = {"minigrid-max": "minigrid"}
 only its head pools over positions before them."""
 
 
-def classifier_rate(arch: str) -> float:
+def _priced_as(arch: str, patch_lookup: bool = False) -> str:
+    """The network whose measured rates price `arch`; `_patches` where the lookup trains it."""
+    return SAME_COST.get(arch, arch) + ("_patches" if patch_lookup else "")
+
+
+def classifier_rate(arch: str, patch_lookup: bool = False) -> float:
     """Member-samples per CPU-second of training network `arch` (labeled batches only)."""
     prefix = "classifier_member_samples_per_s_"
-    key = prefix + SAME_COST.get(arch, arch)
+    key = prefix + _priced_as(arch, patch_lookup)
     if key not in RATES:
         measured = ", ".join(k[len(prefix):] for k in RATES if k.startswith(prefix))
         raise HypError(f"no measured training rate for classifier network '{arch}' "
@@ -69,10 +76,10 @@ def classifier_rate(arch: str) -> float:
     return RATES[key]
 
 
-def unlabeled_factor(arch: str) -> float:
+def unlabeled_factor(arch: str, patch_lookup: bool = False) -> float:
     """How much longer a divdis or dbat member trains than a cnn on network `arch`, for its
     unlabeled batches: the network's own measured factor, else the one of nature and small."""
-    return RATES.get(f"classifier_unlabeled_factor_{SAME_COST.get(arch, arch)}",
+    return RATES.get(f"classifier_unlabeled_factor_{_priced_as(arch, patch_lookup)}",
                      RATES["classifier_unlabeled_factor"])
 
 
@@ -241,8 +248,9 @@ def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float
     cls = config["classifier"]
     states = sum(_dataset_states(p, inputs) for p in config["labeled"])
     members = (1 if cls["method"] == "cnn" else cls["members"]) * len(cls["subgoals"])
-    factor = unlabeled_factor(cls["arch"]) if cls["method"] in ("divdis", "dbat") else 1.0
-    return cls["epochs"] * states * members * factor / classifier_rate(cls["arch"])
+    lookup = bool(cls.get("patch_lookup", False))
+    factor = unlabeled_factor(cls["arch"], lookup) if cls["method"] in ("divdis", "dbat") else 1.0
+    return cls["epochs"] * states * members * factor / classifier_rate(cls["arch"], lookup)
 
 
 def _build_train_options(params: dict[str, Any], folder: Path) -> Any:
