@@ -224,7 +224,7 @@ class Trainer:
             try:
                 self.patches = PatchIndex.build(arrays, self.model.arch)
             except ValueError as exc:
-                raise HypError(f"patch_lookup: {exc}; train without it") from None
+                raise HypError(f"patch_lookup: {exc}; train without it (--no-patch-lookup)") from None
             self.patch_floats = self.patches.float_patches()
         self.phases = self.k if config.method == "dbat" else 1
         self.steps_per_epoch = -(-len(self.obs) // config.batch_size)

@@ -103,7 +103,7 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(tiny_run: Path, tmp_path
         rng = np.random.default_rng(0)
         frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
         labels = np.array([[0], [1]] * 4, dtype=np.int8)
-        train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
+        train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1, patch_lookup=False),
                           TrainingData(frames, labels, ("CollectRedKey",)),
                           cell / "classifier", force=True, show_progress=False)
         with pytest.raises(HypError) as info:

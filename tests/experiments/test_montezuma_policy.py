@@ -159,7 +159,7 @@ def test_classifier_run_of_the_wrong_domain_is_one_line(classifier_experiment: P
     frames = rng.integers(0, 255, (8, 3, 84, 84), dtype=np.uint8)
     labels = np.array([[0], [1]] * 4, dtype=np.int8)
     minigrid = tmp_path / "minigrid-run"
-    train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1),
+    train_classifiers(resolve_config("minigrid", method="cnn", arch="small", epochs=1, patch_lookup=False),
                       TrainingData(frames, labels, ("CollectRedKey",)), minigrid, show_progress=False)
     # given directly as --classifiers
     code, _, stderr = hyp(monkeypatch, capsys, "montezuma-policy", "--classifiers", minigrid,
