@@ -12,8 +12,11 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	# torch first, pinned: a plain or open-ended torch would pull a multi-GB CUDA build
-	$(VENV)/bin/pip install --quiet torch==2.13.0
-	$(VENV)/bin/pip install --quiet -e ".[test,rl,bench]"
+	$(VENV)/bin/pip install --quiet --no-compile torch==2.13.0
+	$(VENV)/bin/pip install --quiet --no-compile -e ".[test,rl,bench]"
+	# byte-compile on every core, where pip would on one; like pip, skip the files that do not
+	# compile (torch ships tests in Python 3.12 syntax)
+	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	touch $(STAMP)
 
 install: $(STAMP)
