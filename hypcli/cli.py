@@ -534,6 +534,9 @@ def sweep_cmd(
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="List the cells and their estimated CPU-hours; run nothing.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No live view.")] = False,
+    reuse: Annotated[Optional[list[Path]], typer.Option(
+        help="Another sweep's runs folder: a cell without inputs that it finished with the same "
+             "config is copied from there, not run (repeat for several).")] = None,
 ) -> None:
     """Run an experiment spec: every cell a Ray task, finished cells skipped, failures reported."""
     import os
@@ -544,6 +547,7 @@ def sweep_cmd(
     from hypcli.experiments.sweep.driver import rate_assumptions, run_sweep
     from hypcli.experiments.sweep.execute import is_done
     from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.reuse import finished_cells, match
     from hypcli.experiments.sweep.spec import load_spec
     from hypcli.progress import format_seconds
     from hypcli.runfolder import check_output
@@ -559,26 +563,33 @@ def sweep_cmd(
         check_output(parsed.runs, folder=True)
     if dry_run:
         cells = plan(parsed)
+        finished = finished_cells(list(reuse or []), parsed.runs)
         table = Table(title=f"{parsed.name}: {len(cells)} cells in {parsed.runs}")
         for col in ("cell", "stage type", "state", "est. CPU-h"):
             table.add_column(col, justify="right" if col == "est. CPU-h" else "left")
+        states = {c.index: "done" if is_done(c, parsed.runs) else
+                  "reused" if match(c, parsed.runs, finished) else "to run" for c in cells}
         for cell in cells:
-            state = "done" if is_done(cell, parsed.runs) else "to run"
-            table.add_row(cell.id, cell.stage.type, state, f"{cell.estimate / 3600:.3f}")
+            table.add_row(cell.id, cell.stage.type, states[cell.index], f"{cell.estimate / 3600:.3f}")
         out.print(table)
-        todo = [c for c in cells if not is_done(c, parsed.runs)]
+        todo = [c for c in cells if states[c.index] == "to run"]
         total = sum(c.estimate for c in todo)
         cpus = num_cpus or os.cpu_count() or 1
-        out.print(f"to run: {len(todo)} of {len(cells)} cells, estimated {total / 3600:.2f} "
-                  f"CPU-hours (at least {format_seconds(total / cpus)} on {cpus} CPUs)")
+        copied = sum(state == "reused" for state in states.values())
+        out.print(f"to run: {len(todo)} of {len(cells)} cells"
+                  + (f" ({copied} copied from --reuse)" if copied else "")
+                  + f", estimated {total / 3600:.2f} CPU-hours (at least "
+                  f"{format_seconds(total / cpus)} on {cpus} CPUs)")
         out.print("assumptions (measured on a 2-core x86_64 machine, 1 torch thread per cell): "
                   + "; ".join(rate_assumptions()) + "; cells of plots and reports: 10-20 s",
                   soft_wrap=True)
         return
-    outcome = run_sweep(parsed, address=address, num_cpus=num_cpus, show_progress=not quiet)
+    outcome = run_sweep(parsed, address=address, num_cpus=num_cpus, show_progress=not quiet,
+                        reuse=reuse)
     counts = {s: sum(v == s for v in outcome.status.values()) for s in
               ("done", "skipped", "failed", "blocked")}
-    out.print(f"{parsed.name}: {counts['done']} cells run, {counts['skipped']} done before, "
+    copied = f" ({len(outcome.reused)} copied from --reuse)" if outcome.reused else ""
+    out.print(f"{parsed.name}: {counts['done']} cells run, {counts['skipped']} done before{copied}, "
               f"{counts['failed']} failed, {counts['blocked']} blocked; wall "
               f"{format_seconds(outcome.wall_seconds)}, Ray start-up {outcome.ray_start_seconds:.1f} s")
     for cell in outcome.failed:

@@ -139,6 +139,48 @@ def test_killed_sweep_resumes_without_rerunning_finished_cells(local_ray, tmp_pa
     _same_results(runs, one_by_one)
 
 
+DATA_ONLY = TINY.split("  - name: cls")[0]
+
+
+def test_a_cell_another_folder_finished_is_copied_not_run(local_ray, tmp_path) -> None:
+    """--reuse: the same config elsewhere is copied with a marker naming its source, then counts
+    as this folder's own; another config runs."""
+    def spec(name: str, text: str = DATA_ONLY):
+        (tmp_path / name).mkdir()
+        return load_spec(str(_spec_file(tmp_path / name, tmp_path / name / "runs", text)))
+
+    first, again = spec("a"), spec("b")
+    a, b = first.runs, again.runs
+    run_sweep(first, show_progress=False)
+    outcome = run_sweep(again, show_progress=False, reuse=[a])
+    assert sorted(outcome.status.values()) == ["skipped"] * 2 and len(outcome.reused) == 2
+    for seed in (0, 1):
+        copy, source = b / "data" / f"s{seed}" / "data.h5", a / "data" / f"s{seed}" / "data.h5"
+        assert copy.read_bytes() == source.read_bytes()
+        done = json.loads(marker(b, f"data/s{seed}", "done").read_text())
+        assert done["reused_from"] == str(source) and done["output"] == str(copy)
+    assert not list(b.rglob("*reuse-tmp*"))
+    outcome = run_sweep(again, show_progress=False)
+    assert sorted(outcome.status.values()) == ["skipped"] * 2 and not outcome.reused
+    other = run_sweep(spec("c", DATA_ONLY.replace("random_placements: 20", "random_placements: 19")),
+                      show_progress=False, reuse=[a])
+    assert sorted(other.status.values()) == ["done"] * 2 and not other.reused
+
+
+def test_reuse_takes_no_cell_with_inputs_and_names_a_folder_without_sweeps(tmp_path, monkeypatch,
+                                                                           capsys) -> None:
+    from cli_in_process import hyp
+
+    from hypcli.experiments.sweep.reuse import match
+
+    cells = plan(load_spec(str(_spec_file(tmp_path, tmp_path / "runs"))))
+    same = [{"type": c.stage.type, "config": c.config, "output": c.output} for c in cells]
+    assert [c.id for c in cells if match(c, tmp_path / "runs", same)] == ["data/s0", "data/s1"]
+    code, _, err = hyp(monkeypatch, capsys, "sweep", str(tmp_path / "spec.yaml"), "--reuse",
+                       str(tmp_path / "none"), "--dry-run")
+    assert code == 2 and err.count("\n") == 1 and "no sweep has run there" in err
+
+
 def test_a_failing_cell_is_retried_reported_and_the_rest_finish(local_ray, tmp_path) -> None:
     text = TINY[:TINY.index("  - name: cls")] + """  - name: unl
     type: collect-minigrid

@@ -7,7 +7,8 @@ import os
 import platform
 import socket
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hypcli.atomic import write_json, write_text
@@ -16,6 +17,7 @@ from hypcli.experiments.stages.table import RATES
 from hypcli.experiments.sweep.execute import cell_job, execute_cell, is_done, now
 from hypcli.experiments.sweep.live import LiveView
 from hypcli.experiments.sweep.plan import Cell, plan
+from hypcli.experiments.sweep.reuse import adopt, finished_cells, match
 from hypcli.experiments.sweep.spec import MARKERS, Spec
 from hypcli.provenance import provenance
 
@@ -32,6 +34,8 @@ class Outcome:
     attempts: dict[str, int]
     wall_seconds: float
     ray_start_seconds: float
+    reused: dict[int, str] = field(default_factory=dict)
+    """Cells copied from a --reuse folder (counted as skipped): index -> the output copied."""
 
     @property
     def failed(self) -> list[Cell]:
@@ -52,16 +56,20 @@ def machine() -> dict[str, Any]:
 
 
 def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = None,
-              show_progress: bool = True, on_settled: Any = None) -> Outcome:
+              show_progress: bool = True, on_settled: Any = None,
+              reuse: list[Path] | None = None) -> Outcome:
     """Run every unfinished cell of `spec` on Ray (a local instance unless `address`).
 
-    `on_settled(cell, status)` is called as each cell ends. Ray is started here and stopped
-    at the end unless it was already running in this process.
+    A cell that a runs folder in `reuse` finished with the same config is copied from there
+    (`hypcli.experiments.sweep.reuse`). `on_settled(cell, status)` is called as each cell
+    ends. Ray is started here and stopped at the end unless it was already running in this
+    process.
     """
     import ray
 
     cells = plan(spec)
     runs = spec.runs
+    finished = finished_cells(list(reuse or []), runs)
     runs.mkdir(parents=True, exist_ok=True)
     started_here = not ray.is_initialized()
     begin = time.perf_counter()
@@ -79,7 +87,7 @@ def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = Non
                            f"{_error_line(exc)}") from None
     ray_start = time.perf_counter() - begin
     try:
-        return _drive(spec, cells, show_progress, on_settled, ray_start, begin)
+        return _drive(spec, cells, show_progress, on_settled, ray_start, begin, finished)
     finally:
         if started_here:
             ray.shutdown()
@@ -105,7 +113,7 @@ def _tracker_class() -> Any:
 
 
 def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
-           ray_start: float, begin: float) -> Outcome:
+           ray_start: float, begin: float, finished: list[dict[str, Any]]) -> Outcome:
     import ray
 
     runs = spec.runs
@@ -116,7 +124,12 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     errors: dict[int, str] = {}
     refs: dict[int, Any] = {}
     waiting: list[Cell] = []
+    reused: dict[int, str] = {}
     for cell in cells:
+        found = None if is_done(cell, runs) else match(cell, runs, finished)
+        if found is not None:
+            adopt(cell, runs, found)
+            reused[cell.index] = found["output"]
         if is_done(cell, runs):
             status[cell.index] = "skipped"
         else:
@@ -173,7 +186,7 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
             view.update(ray.get(tracker.poll.remote()))
     attempts = {k: len(v) for k, v in ray.get(tracker.poll.remote()).items()}
     outcome = Outcome(cells, status, seconds, errors, attempts, time.perf_counter() - begin,
-                      ray_start)
+                      ray_start, reused)
     record.attempts = attempts
     record.write(status, seconds, errors, finished=True)
     return outcome
