@@ -121,9 +121,9 @@ def test_made_up_runs_contradicting_the_paper_do_not_hold(tmp_path: Path) -> Non
     _agents(runs, {"perfect": 0.9, "divdis": 0.2, "standard": 0.3, "cnn": 0.8, "flat-dqn": 0.7,
                    "flat-ppo": 0.6, "planted-3": 0.5, "planted-10": 0.1, "explorer": 0.9}, most=0.1, least=0.9)
     _montezuma(runs, {"cnn": (0.9, 0.9), "standard": (0.6, 0.7), "divdis": (0.6, 0.95)},
-               {"cnn": 10.0, "divdis": 12.0})
+               {"cnn": 10.0, "divdis": 12.0, "dbat": 11.0})
     path = write_report(runs, tmp_path / "out")
-    assert set(_verdicts(path).values()) == {"does not hold"}
+    assert set(_verdicts(path).values()) == {"does not hold"} and "Figure 3, one room, D-BAT" in _verdicts(path)
     text = path.read_text()
     assert "(2 seeds, tasks 3,4; 2,000 env steps)" in text and "(3 seeds" in text
     assert "(best-member balanced accuracy, 3 seeds, diversity weight 0.0003, marginal weight 0)" in text
@@ -137,9 +137,9 @@ def test_made_up_runs_agreeing_with_the_paper_hold(tmp_path: Path) -> None:
                    "flat-ppo": 0.05, "planted-3": 0.93, "planted-10": 0.92, "explorer": 0.0},
             most=0.95, least=0.1, timeouts=60)  # Figure 6 counts fires only
     _montezuma(runs, {"cnn": (0.51, 0.9), "standard": (0.6, 0.91), "divdis": (0.7, 0.92)},
-               {"cnn": 20.0, "divdis": 9.0})
+               {"cnn": 20.0, "divdis": 9.0, "dbat": 8.0})
     verdicts = _verdicts(write_report(runs, tmp_path / "out"))
-    assert set(verdicts.values()) == {"holds"}, verdicts
+    assert set(verdicts.values()) == {"holds"} and "Figure 3, one room, D-BAT" in verdicts, verdicts
 
 
 def test_missing_methods_are_not_run(tmp_path: Path) -> None:

@@ -220,29 +220,34 @@ def _terminations(cells: list[dict[str, Any]], method: str) -> tuple[int, int]:
     return sum(bool(e["fired"]) for e in runs), len(runs)
 
 
-def figure3_row(results: dict[str, Any] | None) -> Row:
-    paper = "Figure 3: with one training room, DivDis roughly halves the CNN's termination distance."
-    crit = f"divdis mean distance at most {HALVED} x cnn's at one room (ratio per seed, then mean)"
+def figure3_row(results: dict[str, Any] | None, method: str = "divdis") -> Row:
+    """Figure 3's claim for DivDis, or (`method` dbat) the same test of D-BAT, the diversity
+    study's winner, which the paper does not run."""
+    name = "Figure 3, one room" + (", D-BAT" if method == "dbat" else "")
+    paper = ("Figure 3: with one training room, DivDis roughly halves the CNN's termination distance."
+             if method == "divdis" else "(not in the paper; the diversity study's winner) D-BAT halves "
+             "the CNN's termination distance at one room, as the paper says of DivDis.")
+    crit = f"{method} mean distance at most {HALVED} x cnn's at one room (ratio per seed, then mean)"
     if results is None:
-        return Row("Figure 3, one room", paper, "-", "not run", crit)
+        return Row(name, paper, "-", "not run", crit)
     from hypcli.experiments.stages.montezuma.policy import seed_distance
 
     cells = results["cells"]
     seeds = sorted({c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == "cnn"}
-                   & {c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == "divdis"})
-    pairs = [(seed_distance(cells, "divdis", s, 1), seed_distance(cells, "cnn", s, 1)) for s in seeds]
+                   & {c["seed"] for c in cells if c["n_rooms"] == 1 and c["method"] == method})
+    pairs = [(seed_distance(cells, method, s, 1), seed_distance(cells, "cnn", s, 1)) for s in seeds]
     pairs = [(d, c) for d, c in pairs if np.isfinite(d) and np.isfinite(c) and c > 0]
     rates = "; ".join(f"{m} options terminated in {fired}/{n} executions"
-                      for m in ("cnn", "divdis") for fired, n in [_terminations(cells, m)])
+                      for m in ("cnn", method) for fired, n in [_terminations(cells, m)])
     if not pairs:
-        return Row("Figure 3, one room", paper, f"no seed with both cnn and divdis terminations at "
+        return Row(name, paper, f"no seed with both cnn and {method} terminations at "
                    f"one room ({rates})", "not run", crit)
     ratios = [d / c for d, c in pairs]
     ladders = sorted({c["ladder"] for c in cells if c["n_rooms"] == 1})
-    text = (f"divdis {fmt([d for d, _ in pairs])}, cnn {fmt([c for _, c in pairs])} (distance "
+    text = (f"{method} {fmt([d for d, _ in pairs])}, cnn {fmt([c for _, c in pairs])} (distance "
             f"over own terminations); ratio {fmt(ratios)} ({len(pairs)} seeds, {len(ladders)} "
             f"ladders); {rates}")
-    return Row("Figure 3, one room", paper, text, verdict(mean_se(ratios)[0] <= HALVED), crit)
+    return Row(name, paper, text, verdict(mean_se(ratios)[0] <= HALVED), crit)
 
 
 def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
@@ -608,7 +613,9 @@ def write_report(root: Path, out: Path) -> Path:
     from hypcli.experiments.reporting.selection import selection_table
 
     selection = selection_table(runs)
-    rows = [*figure2_rows(classifier), figure3_row(policy), *figure5_rows(runs), figure6_row(runs),
+    has_dbat = policy is not None and any(c["method"] == "dbat" for c in policy["cells"])
+    rows = [*figure2_rows(classifier), figure3_row(policy), *[figure3_row(policy, "dbat")] * has_dbat,
+            *figure5_rows(runs), figure6_row(runs),
             *selection_rows(runs, selection)]
     check_cnn_by_selection(rows, runs, selection)
     figures = _figures(root, out, runs, classifier, policy)
