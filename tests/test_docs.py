@@ -153,6 +153,25 @@ def test_each_number_in_a_readme_row_that_links_a_page_is_on_that_page() -> None
             assert number.rstrip(".,") in text, f"README: {number} is not on {page.name}: {row}"
 
 
+def _hours(hours: float) -> str:
+    return f"{hours:.2f}" if hours < 1 else f"{hours:.1f}" if hours < 100 else f"{hours:.0f}"
+
+
+def test_each_cpu_hours_in_the_readmes_spec_table_is_that_specs_dry_run(tmp_path) -> None:
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import load_spec, spec_names
+
+    shown = {}
+    for line in README.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0].strip("`") in spec_names():
+            shown[cells[0].strip("`")] = cells[3]
+    assert len(shown) >= 15
+    for name, hours in shown.items():
+        cells = plan(load_spec(name, runs=tmp_path / name))  # a fresh folder: every cell to run
+        assert hours == _hours(sum(c.estimate for c in cells) / 3600), f"README's {name} row"
+
+
 # -- commit hashes --------------------------------------------------------------------------------
 
 def _is_commit(word: str) -> bool:
