@@ -36,7 +36,7 @@ minigrid: $(STAMP)
 demo: $(STAMP)
 	$(HYP) sweep doormultikey-demo
 
-# Figure 5 on every test task 3-9, all six methods, 2 seeds (about 13 CPU-hours; resumable)
+# Figure 5 on every test task 3-9, all six methods, 2 seeds (its dry run: README; resumable)
 figure5: $(STAMP)
 	$(HYP) sweep doormultikey-tasks
 

@@ -3,7 +3,7 @@
 # Classifiers use the `minigrid-cells` preset, the one that transfers (docs/decisions.md).
 # Seeds 100-199 are never touched here.
 # Run: make figure5   (or hyp sweep doormultikey-tasks; --dry-run lists the cells and their cost)
-# About 13 CPU-hours: a killed or stopped sweep started again skips every finished cell and
+# A killed or stopped sweep started again skips every finished cell and
 # resumes killed agent runs from their last checkpoint. Cells run in the order listed below,
 # so the perfect (3 seeds) and flat baselines finish first.
 name: doormultikey-tasks
