@@ -34,7 +34,7 @@ RATES = {
     "classifier_unlabeled_factor_cells-max": 2.04,
     "classifier_member_samples_per_s_minigrid_patches": 4_040,  # minigrid with patch_lookup
     "classifier_unlabeled_factor_minigrid_patches": 1.46,
-    "agent_env_steps_per_s": 160,  # 100k-step perfect and planted runs, two at a time on 2 cores
+    "agent_env_steps_per_s": 180,  # 100k-step perfect and planted runs, two at a time on 2 cores
     "agent_env_steps_per_s_no_updates": 4_800,  # the explorer alone: a flat DQN that never updates
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
@@ -43,17 +43,19 @@ RATES = {
 
 Collection: `hyp collect` end to end (docs/benchmarks.md). Classifiers, one rate per network
 (`hypcli.classifiers.model.ARCHS`, each at the batch size of the preset that uses it): member-
-samples (samples x members x subgoals) per second of training on all 5 DoorMultiKey subgoals
-of the 964 states of task 0. nature and small: per second of the training loop; divdis and
-dbat take 1.45x as long per member for their unlabeled batches. minigrid (the `minigrid`
-preset, batches of 32) and cells-max (`minigrid-cells`, 64): process CPU seconds per epoch of
-`hyp train-classifiers`, the difference of a short and a longer run so that start-up is left
-out, cnn for the rate and 3-member divdis for that network's unlabeled factor
-(docs/benchmarks.md); minigrid_patches, the same with `patch_lookup` on. Agent: the process CPU-seconds (each cell's done marker) of the 100k-step
-perfect and planted K=3 cells of doormultikey-planted that ran from start to end (152-170
-steps/s), and of its explorer-alone cells (a flat DQN whose replay never reaches its start
-size, so it never updates: 4,700-4,900 steps/s). Montezuma: collection
-and the option DQN on frame replay (docs/benchmarks.md)."""
+samples (samples x members x subgoals) per second of training on all 5 DoorMultiKey subgoals of
+the 964 states of task 0. nature and small: per second of the training loop; divdis and dbat
+take 1.45x as long per member for their unlabeled batches. minigrid (the `minigrid` preset,
+batches of 32) and cells-max (`minigrid-cells`, 64): process CPU seconds per epoch of `hyp
+train-classifiers`, the difference of a short and a longer run so that start-up is left out, cnn
+for the rate and 3-member divdis for that network's unlabeled factor (docs/benchmarks.md);
+minigrid_patches, the same with `patch_lookup` on. Agent: the process CPU-seconds (each cell's
+done marker) of the 18 100k-step cells doormultikey-planted-k ran (perfect, planted K=2, 3 and
+5: 173-204 steps/s, median 182, two at a time beside other work; earlier perfect and planted K=3
+cells measured 152-170 and, on a quieter machine, about 240), and of doormultikey-planted's
+explorer-alone cells (a flat DQN whose replay never reaches its start size, so it never updates:
+4,700-4,900 steps/s). Montezuma: collection and the option DQN on frame replay
+(docs/benchmarks.md)."""
 
 SAME_COST = {"minigrid-max": "minigrid"}
 """Networks priced at another's rate: minigrid-max has the authors' convolutions and layers,
