@@ -253,3 +253,11 @@ def test_choices_figure_draws_runs_over_options_and_leaves_flat_runs_out(tmp_pat
     path = choices_figure([run, flat], tmp_path)
     rows = json.loads((tmp_path / "choices.json").read_text())["runs"]
     assert path.is_file() and len(rows) == 1 and rows[0]["options"] == len(run["records"]["skills"])
+
+
+def test_a_tie_for_the_most_choices_is_named_on_the_page() -> None:
+    from hypcli.experiments.reporting.report import _tied
+
+    assert _tied({"members": [{"choices": 3}, {"choices": 3}, {"choices": 1}]})
+    assert not _tied({"members": [{"choices": 3}, {"choices": 2}]})
+    assert not _tied({"members": [{"choices": 0}, {"choices": 0}]})  # never chosen: nothing tied

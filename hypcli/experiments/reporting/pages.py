@@ -314,7 +314,8 @@ def _selection(data: dict[str, Any]) -> list[str]:
         for s in subgoals:
             c = r["subgoals"].get(s)
             cells.append("-" if c is None else
-                         f"{c['most_chosen'] or '-'} {'✓' if c['right'] else '✗'}, used "
+                         f"{c['most_chosen'] or '-'} {'✓' if c['right'] else '✗'}"
+                         f"{' (tied)' if c.get('tied') else ''}, used "
                          f"{_pct(c['late_use'])}, {words[c['separates']]}")
         body.append([r["run"], str(r["task"]), str(r["seed"]), *cells])
     return lines + _table(["run", "task", "seed", *subgoals], body)
