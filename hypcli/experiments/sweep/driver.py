@@ -126,11 +126,12 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     waiting: list[Cell] = []
     reused: dict[int, str] = {}
     for cell in cells:
-        found = None if is_done(cell, runs) else match(cell, runs, finished)
+        done = is_done(cell, runs)
+        found = None if done else match(cell, runs, finished)
         if found is not None:
             adopt(cell, runs, found)
-            reused[cell.index] = found["output"]
-        if is_done(cell, runs):
+            reused[cell.index], done = found["output"], True
+        if done:
             status[cell.index] = "skipped"
         else:
             waiting.append(cell)
