@@ -39,9 +39,9 @@ def test_steps_to_is_the_end_of_the_first_run_of_episodes_that_averages_the_leve
     assert steps_to([[100, 0.1]], level=0.8) is None
 
 
-def fake_run(folder: Path, planted: dict | None) -> dict:
+def fake_run(folder: Path, planted: dict | None, skill: list[int] | None = None) -> dict:
     """Two members of CollectRedKey on task 3: m0 true (carrying red), m1 never; m1 chosen first,
-    m0 from env step 3000 on."""
+    m0 from env step 3000 on (or the executions' members `skill`)."""
     layout = make_layout(3)
     start = layout.start_state()
     carrying = start.copy()
@@ -49,7 +49,7 @@ def fake_run(folder: Path, planted: dict | None) -> dict:
     states = np.stack([start, carrying])
     np.savez(folder / "visited.npz", states=states, count=np.array([5, 2]),
              fires=np.array([[False, False], [True, False]]))
-    skill = np.array([1, 1, 0, 0, 0, 0, 0, 0, 0, 0])
+    skill = np.array(skill or [1, 1, 0, 0, 0, 0, 0, 0, 0, 0])
     np.savez(folder / "terminations.npz", skill=skill, steps=np.full(10, 10),
              env_step=np.arange(1, 11) * 1000, x=np.zeros(10), y=np.zeros(10), fired=np.zeros(10),
              truth=np.zeros(10))
@@ -74,6 +74,7 @@ def test_run_selection_scores_shares_accuracy_and_the_right_member(tmp_path: Pat
     # choices start at env steps 990, 1990, ..., 9990: all in the first 10,000-step window
     assert m0["share_by_window"] == [0.8, None]
     assert entry["right_tail_share"] == 1.0 and entry["most_chosen_is_right"]
+    assert not entry["most_chosen_tied"]
     assert entry["stays_most_from"] == 4990  # its 3rd choice (the 5th in all) breaks the tie
     assert right_pairs([sel]) == [True]
 
@@ -255,9 +256,8 @@ def test_choices_figure_draws_runs_over_options_and_leaves_flat_runs_out(tmp_pat
     assert path.is_file() and len(rows) == 1 and rows[0]["options"] == len(run["records"]["skills"])
 
 
-def test_a_tie_for_the_most_choices_is_named_on_the_page() -> None:
-    from hypcli.experiments.reporting.report import _tied
-
-    assert _tied({"members": [{"choices": 3}, {"choices": 3}, {"choices": 1}]})
-    assert not _tied({"members": [{"choices": 3}, {"choices": 2}]})
-    assert not _tied({"members": [{"choices": 0}, {"choices": 0}]})  # never chosen: nothing tied
+def test_a_member_tied_for_the_most_choices_is_not_right_and_the_tie_is_named(tmp_path: Path):
+    planted = {"CollectRedKey": {"true": 0, "members": [{"kind": "true", "variant": 0},
+                                                        {"kind": "never", "variant": 0}]}}
+    entry = run_selection(fake_run(tmp_path, planted, [0] * 5 + [1] * 5))["subgoals"]["CollectRedKey"]
+    assert entry["most_chosen_tied"] and not entry["most_chosen_is_right"]

@@ -339,12 +339,6 @@ def _label(entry: dict[str, Any]) -> str:
     return f"{entry['method']}{k} ({entry['selection']}{entry.get('setting', '')})"
 
 
-def _tied(entry: dict[str, Any]) -> bool:
-    """Whether several members share the most choices (then none of them counts as right)."""
-    counts = [m["choices"] for m in entry["members"]]
-    return bool(counts) and max(counts) > 0 and counts.count(max(counts)) > 1
-
-
 def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The page's per-run selection table: for each needed subgoal, the most chosen member (its
     planted kind, or its name), whether it is right, the subgoal's late use and whether reward
@@ -358,7 +352,7 @@ def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{"run": _label(e), "task": e["task_seed"], "seed": e["seed"],
              "subgoals": {s: {"most_chosen": most(e["subgoals"][s]),
                               "right": e["subgoals"][s]["most_chosen_is_right"],
-                              "tied": _tied(e["subgoals"][s]),
+                              "tied": e["subgoals"][s].get("most_chosen_tied", False),
                               "late_use": e["subgoals"][s].get("late_use"),
                               "separates": e["subgoals"][s].get("reward_separates")}
                           for s in NEEDED if s in e["subgoals"]}}

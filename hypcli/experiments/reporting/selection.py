@@ -188,14 +188,15 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
         tail = sequence[-max(1, int(round(len(sequence) * TAIL))):] if len(sequence) else sequence
         counts = [int((sequence == m).sum()) for m in members]
         most = members[int(np.argmax(counts))] if len(sequence) else None
+        tied = most is not None and counts.count(max(counts)) > 1  # then no member counts as right
         used = late_reward(late_skill, late_episode, rewards, members)[1]
         out["subgoals"][subgoal] = {
             "members": rows, "choices": int(len(sequence)),
             "late_use": used / late_total if late_total else None,
             "right_tail_share": float(np.isin(tail, list(right)).mean()) if len(tail) else None,
             "most_chosen": skills[most] if most is not None else None,
-            "most_chosen_is_right": bool(most in right and counts.count(max(counts)) == 1)
-            if most is not None else False,
+            "most_chosen_is_right": bool(most in right and not tied) if most is not None else False,
+            "most_chosen_tied": tied,
             "stays_most_from": stays_most_from(sequence, right, members, starts) if len(sequence) else None,
             "right_late_reward": right_late[0], "right_late_episodes": right_late[1],
             "reward_separates": reward_separates(right_late, wrong_late)}
