@@ -71,19 +71,20 @@ def run_part(code: Path, steps: int, warm: int, classifiers: Path, dqn: dict) ->
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def hyp(*args: str) -> None:
+def hyp(code: Path, *args: str) -> None:
     proc = subprocess.run([sys.executable, "-m", "hypcli", *args], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(REPO)})
+                          env={**os.environ, "PYTHONPATH": str(code)}, cwd=code)
     if proc.returncode != 0:
         raise SystemExit(f"hyp {args[0]} failed:\n{proc.stderr[-3000:]}")
 
 
-def train_classifiers(folder: Path) -> Path:
-    """A small minigrid-cells divdis run: seed 0 labeled, seeds 1-2 unlabeled, one epoch."""
-    hyp("collect", "minigrid", "--seeds", "0", "--random-placements", "100", "--out", str(folder / "labeled.h5"))
-    hyp("collect", "minigrid", "--seeds", "1,2", "--unlabeled", "--random-placements", "100",
+def train_classifiers(folder: Path, code: Path) -> Path:
+    """A small minigrid-cells divdis run (seed 0 labeled, seeds 1-2 unlabeled, one epoch), made
+    by the baseline's code `code`, so that its config holds only keys every variant reads."""
+    hyp(code, "collect", "minigrid", "--seeds", "0", "--random-placements", "100", "--out", str(folder / "labeled.h5"))
+    hyp(code, "collect", "minigrid", "--seeds", "1,2", "--unlabeled", "--random-placements", "100",
         "--out", str(folder / "unlabeled.h5"))
-    hyp("train-classifiers", "--preset", "minigrid-cells", "--method", "divdis", "--epochs", "1",
+    hyp(code, "train-classifiers", "--preset", "minigrid-cells", "--method", "divdis", "--epochs", "1",
         "--labeled", str(folder / "labeled.h5"), "--unlabeled", str(folder / "unlabeled.h5"),
         "--threads", "1", "--out", str(folder / "classifiers"), "--quiet")
     return folder / "classifiers"
@@ -139,7 +140,7 @@ def main() -> None:
                 trees[commit] = tree_of(commit, folder)
             return trees[commit]
 
-        classifiers = args.classifiers or train_classifiers(folder)
+        classifiers = args.classifiers or train_classifiers(folder, base)
         codes = {f"baseline {rev}": (base, {})} | {
             rev: (tree(rev.split(":")[0]), json.loads(rev.split(":", 1)[1]) if ":" in rev else {}) for rev in args.revs} | {
             name: (REPO, dqn) for name, dqn in VARIANTS.items() if args.only is None or name in args.only}
