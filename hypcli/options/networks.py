@@ -65,7 +65,8 @@ class TileTorso(GridTorso):
     tile's embedding, one small matmul of W1 with the tiles' pixels. The 3x3 conv that follows
     sees relu(conv1) of nine neighbouring cells, each a function of one tile id: its output at
     a cell is b2 plus a sum of nine rows of the table W2[:, :, dy, dx] . relu(table), one per
-    neighbour (cells off the grid add nothing, as the zero padding did). Both tables are
+    neighbour (cells off the grid add nothing, as the zero padding did), so it runs once per
+    distinct neighbourhood of a batch, the neighbourhood's nine ids coded as one integer. Both tables are
     recomputed from the weights at every forward pass, so gradients reach W1 and W2 as they did
     through the convolutions, and the parameters and their names are `GridTorso`'s: state dicts
     load either way. `tiles` (T, C, tile, tile) uint8 is kept out of them.
@@ -76,24 +77,25 @@ class TileTorso(GridTorso):
         super().__init__(in_channels, hidden, scale, grid)
         if tiles.shape[1:] != (in_channels, self.tile, self.tile):
             raise ValueError(f"tiles of shape {tiles.shape[1:]} do not fit a {self.tile}px conv over {in_channels} channels")
+        if (len(tiles) + 1) ** 9 > torch.iinfo(torch.int64).max:
+            raise ValueError(f"{len(tiles)} tiles are too many to code a 3x3 neighbourhood in 64 bits")
         self.register_buffer("patterns", torch.from_numpy(tiles.reshape(len(tiles), -1)).float(), persistent=False)
         self.n_tiles = len(tiles)
 
-    def neighbour_rows(self, ids: torch.Tensor) -> torch.Tensor:
-        """(N, cells, cells) tile ids -> (N * cells * cells, 9) rows of the 3x3 table: row
-        k * T + id for the neighbour at offset k, or the padding row 9 * T off the grid."""
+    def neighbours(self, ids: torch.Tensor) -> torch.Tensor:
+        """(N, cells, cells) tile ids -> (N, cells^2, 9): the ids of each cell's 3x3
+        neighbours, k = 3 dy + dx, and T for a neighbour off the grid."""
         n, cells, _ = ids.shape
-        near, row_of, offset_base = neighbour_lookup(cells, self.n_tiles)
         flat = torch.cat([ids.reshape(n, -1), ids.new_full((n, 1), self.n_tiles)], dim=1)
-        return row_of[flat[:, near] + offset_base].view(-1, 9)
+        return flat[:, neighbour_positions(cells)]
 
     def tables(self) -> torch.Tensor:
-        """The 3x3 convolution's (9 T + 1, out) table: row k * T + t is W2[:, :, dy, dx] .
-        relu(conv1 of tile t), k = 3 * dy + dx, and the last row is zeros (off the grid)."""
+        """The 3x3 convolution's (9 (T + 1), out) table: row k (T + 1) + t is W2[:, :, dy, dx] .
+        relu(conv1 of tile t), k = 3 dy + dx, and row k (T + 1) + T is zeros (off the grid)."""
         conv2 = self.net[1]
         embedding = F.relu(F.linear(self.patterns, self.conv.weight.flatten(1) * self.scale, self.conv.bias))
-        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2)).reshape(-1, conv2.out_channels)
-        return torch.cat([table, table.new_zeros(1, conv2.out_channels)])
+        table = torch.einsum("ti,oik->kto", embedding, conv2.weight.flatten(2))
+        return torch.cat([table, table.new_zeros(9, 1, conv2.out_channels)], dim=1).flatten(0, 1)
 
     def tables_now(self) -> torch.Tensor:
         """`tables()`, remembered while no gradient is wanted of them and the weights they are
@@ -112,28 +114,25 @@ class TileTorso(GridTorso):
 
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
         conv2, linear = self.net[1], self.net[4]
-        n, cells, _ = ids.shape
-        table = self.tables_now()
-        rows = self.neighbour_rows(ids)
-        # which rows each cell sums, as a (cells, 9 T + 1) 0/1 matrix: one matmul, whose
-        # backward is one more, costs less here than a gather's scatter-add
-        picks = torch.zeros(len(rows), len(table)).scatter_(1, rows, 1.0)
-        h = F.relu(torch.addmm(conv2.bias, picks, table)).view(n, cells, cells, -1).permute(0, 3, 1, 2).flatten(1)
-        return F.relu(linear(h))
+        base = self.n_tiles + 1
+        powers = base ** torch.arange(9)
+        # the 3x3 convolution at a cell is a function of its nine neighbours' ids alone: run it
+        # once per distinct neighbourhood in the batch (a few hundred of N x cells^2)
+        unique, inverse = torch.unique((self.neighbours(ids) * powers).sum(-1), return_inverse=True)
+        rows = (unique[:, None] // powers % base + base * torch.arange(9)).flatten()
+        # index_select, not indexing: a fifth of the time forward, half of it backward
+        h = F.relu(conv2.bias + self.tables_now().index_select(0, rows).view(len(unique), 9, -1).sum(1))
+        cells = h.index_select(0, inverse.flatten()).view(*inverse.shape, -1)  # (N, cells^2, out)
+        return F.relu(linear(cells.transpose(1, 2).flatten(1)))
 
 
 @functools.lru_cache
-def neighbour_lookup(cells: int, n_tiles: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """What `TileTorso.neighbour_rows` indexes with, so that it is three gathers: (cells^2, 9)
-    positions of each cell's 3x3 neighbours in a flat grid of ids with one more position,
-    cells^2, whose id T stands for off the grid; the table row of offset k and id t at
-    k * (T + 1) + t (9 T for t = T); and the offsets' bases k * (T + 1)."""
+def neighbour_positions(cells: int) -> torch.Tensor:
+    """(cells^2, 9) positions of each cell's 3x3 neighbours in a flat grid of ids with one
+    more position, cells^2, that stands for off the grid."""
     positions = np.pad(np.arange(cells * cells).reshape(cells, cells), 1, constant_values=cells * cells)
     near = np.stack([positions[dy:dy + cells, dx:dx + cells] for dy in range(3) for dx in range(3)], axis=-1)
-    k, t = np.arange(9)[:, None], np.arange(n_tiles + 1)[None]
-    row_of = np.where(t == n_tiles, 9 * n_tiles, k * n_tiles + t)
-    return (torch.from_numpy(near.reshape(-1, 9)), torch.from_numpy(row_of.reshape(-1)),
-            torch.arange(9) * (n_tiles + 1))
+    return torch.from_numpy(near.reshape(-1, 9))
 
 
 _REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[torch.Tensor, ...], torch.Tensor]] = \

@@ -128,17 +128,17 @@ def test_remembered_tables_follow_every_change_of_the_weights() -> None:
             assert torch.equal(target(ids), rebuilt(torso))
 
 
-def test_neighbour_rows_name_each_cells_3x3_neighbours() -> None:
-    """Row k * T + id for the neighbour at offset k = 3 dy + dx, 9 T off the grid, cell by cell."""
+def test_neighbours_name_each_cells_3x3_neighbours() -> None:
+    """The id of the neighbour at offset k = 3 dy + dx, T off the grid, cell by cell."""
     env = DoorMultiKeyEnv(task_seed=3)
     ids = env.renderer.tile_ids(varied_states(env, 4))
     torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
     n_tiles, (n, cells, _) = torso.n_tiles, ids.shape
-    rows = torso.neighbour_rows(torch.from_numpy(ids)).view(n, cells, cells, 9).numpy()
+    near = torso.neighbours(torch.from_numpy(ids)).view(n, cells, cells, 9).numpy()
     for i in range(n):
         for y in range(cells):
             for x in range(cells):
                 for k in range(9):
                     ny, nx = y + k // 3 - 1, x + k % 3 - 1
                     inside = 0 <= ny < cells and 0 <= nx < cells
-                    assert rows[i, y, x, k] == (k * n_tiles + ids[i, ny, nx] if inside else 9 * n_tiles)
+                    assert near[i, y, x, k] == (ids[i, ny, nx] if inside else n_tiles)
