@@ -8,6 +8,8 @@ of a convolution) goes past that. The steps:
   dqn-update   the intra-option learner's update: a 15-option x 7-action `MultiHeadQ`, batch 32,
                online forward, target forward without autograd, backward, fused Adam
   dqn-act      one greedy forward pass on one frame, without autograd (each greedy env step)
+  tiles-update, tiles-act   the same on the tile-id torso (`torso=tiles`), whose counted
+               arithmetic is what its lookups leave: the tables and the linear layers
   cnn-step     a `minigrid` preset classifier step: 1 member, 32 labeled frames
   divdis-step  the same with 3 members, 32 labeled + 32 unlabeled frames and the MI term
 Times are CPU seconds of this process (the machine may be shared), medians of 5 x 20 calls
@@ -64,7 +66,8 @@ def matmul_limit() -> float:
     return 2 * 2048 ** 3 / best / 1e9
 
 
-def doormultikey_frames(count: int) -> torch.Tensor:
+def doormultikey_states(count: int):
+    """`count` states of a random walk on test task 3, and the renderer of its layout."""
     from hypcli.envs.doormultikey import DoorMultiKeyEnv
 
     env = DoorMultiKeyEnv(task_seed=3)
@@ -74,18 +77,18 @@ def doormultikey_frames(count: int) -> torch.Tensor:
     for _ in range(count):
         env.step(int(rng.integers(7)))
         states.append(env.get_state())
-    return torch.from_numpy(env.renderer.render(np.stack(states)))
+    return np.stack(states), env.renderer
 
 
-def dqn_steps(frames: torch.Tensor) -> dict[str, Callable[[], object]]:
+def dqn_steps(inputs: torch.Tensor, tiles: np.ndarray | None, prefix: str) -> dict[str, Callable[[], object]]:
     from hypcli.options.learning import MultiHeadQ
     from hypcli.options.networks import GRID_8X8
 
     torch.manual_seed(0)
-    model = MultiHeadQ(15, 7, 128, GRID_8X8)
+    model = MultiHeadQ(15, 7, 128, GRID_8X8, tiles)
     target = copy.deepcopy(model).requires_grad_(False)
     optimizer = torch.optim.Adam(model.parameters(), lr=2.5e-4, fused=True)
-    states, next_states, one = frames[:32], frames[32:64], frames[:1]
+    states, next_states, one = inputs[:32], inputs[32:64], inputs[:1]
     actions = torch.randint(0, 7, (32, 1, 1)).expand(-1, 15, 1)
 
     def update() -> None:
@@ -101,7 +104,7 @@ def dqn_steps(frames: torch.Tensor) -> dict[str, Callable[[], object]]:
         with torch.no_grad():
             return int(model(one)[0, 0].argmax())
 
-    return {"dqn-update": update, "dqn-act": act}
+    return {f"{prefix}-update": update, f"{prefix}-act": act}
 
 
 def classifier_step(frames: torch.Tensor, members: int) -> Callable[[], None]:
@@ -132,11 +135,12 @@ def main() -> None:
     print(machine_line())
     limit = matmul_limit()
     print(f"limit: 2048x2048 float32 matmul, {limit:.1f} GFLOP/s")
-    frames = doormultikey_frames(64)
-    steps = dqn_steps(frames) | {"cnn-step": classifier_step(frames, 1),
-                                 "divdis-step": classifier_step(frames, 3)}
+    states, renderer = doormultikey_states(64)
+    frames = torch.from_numpy(renderer.render(states))
+    steps = (dqn_steps(frames, None, "dqn") | dqn_steps(torch.from_numpy(renderer.tile_ids(states)), renderer.tiles, "tiles")
+             | {"cnn-step": classifier_step(frames, 1), "divdis-step": classifier_step(frames, 3)})
     for name, fn in steps.items():
-        calls = 20 if name.startswith("dqn") else 4  # a classifier step is 10-50x an update
+        calls = 4 if name.endswith("-step") else 20  # a classifier step is 10-50x an update
         seconds, count = cpu_seconds(fn, calls=calls), flops(fn)
         rate = count / seconds / 1e9
         print(f"{name:>12}: {seconds * 1e3:7.2f} ms, {count / 1e6:7.1f} MFLOP, {rate:5.1f} GFLOP/s, "
