@@ -4,7 +4,9 @@
 # diversity 1 and marginal 1 (the setting where members differed most), tasks 3-9, seeds 0 and
 # 1, 100k env steps per run, episode limit 640. Seeds 100-199 are never touched. The report's
 # Selection row scores every learned ensemble's choices by its members' balanced accuracy on
-# the visited states, and the single-CNN row says what produced any gap.
+# the visited states, and the single-CNN row says what produced any gap. Option agents read
+# tile ids (`dqn: {torso: tiles}`), as in doormultikey-tasks, whose perfect and flat cells
+# these are (`hyp sweep ... --reuse runs/minigrid-tasks`).
 # Run: hyp sweep doormultikey-paper-regime   (--dry-run lists the cells and their cost)
 name: doormultikey-paper-regime
 runs: runs/minigrid-paper-regime
@@ -56,10 +58,20 @@ stages:
     params:
       run: {ref: classifiers}
       data: [{ref: test}]
-  - name: baselines           # perfect and the flat baselines
+  - name: perfect             # the perfect baseline
+    type: run-agent
+    over: [seed, task]
+    key: "perfect-t{task}-s{seed}"
+    params:
+      method: perfect
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {torso: tiles}
+  - name: flat                # the flat baselines
     type: run-agent
     over: [seed, method, task]
-    axes: {method: [perfect, flat-dqn, flat-ppo]}
+    axes: {method: [flat-dqn, flat-ppo]}
     key: "{method}-t{task}-s{seed}"
     params:
       method: "{method}"
@@ -77,6 +89,7 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       classifiers: {ref: classifiers}
+      dqn: {torso: tiles}
   - name: agent-dm            # divdis at diversity 1 + marginal 1
     type: run-agent
     over: [seed, task]
@@ -87,10 +100,11 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       classifiers: {ref: classifiers-dm}
+      dqn: {torso: tiles}
   - name: figures             # Figure 5, Figure 6 for the door and its selection panel
     type: plot-minigrid
     params:
-      runs: [{ref: baselines, as: folder}, {ref: agent, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: agent, as: folder}]
       subgoal: OpenRedDoor
   - name: report
     type: report

@@ -1,8 +1,9 @@
 # The redundancy control (issue 24): perfect terminations with 3 independent options (policies)
 # per subgoal, against perfect with 1. It separates "more policies" from "a better hypothesis":
 # with members that all agree, an ensemble is in effect perfect with several policies per
-# termination. Compare with standard/divdis in runs/minigrid-tasks (make figure5). Tasks 3-9,
-# seeds 0 and 1; seeds 100-199 are never touched.
+# termination. Compare with standard/divdis in runs/minigrid-tasks (make figure5), whose
+# perfect cells are the policies-1 cells here (`--reuse runs/minigrid-tasks`); tile-id torso, as
+# there. Tasks 3-9, seeds 0 and 1; seeds 100-199 are never touched.
 # Run: hyp sweep doormultikey-redundancy   (--dry-run lists the cells and their cost)
 name: doormultikey-redundancy
 runs: runs/minigrid-redundancy
@@ -23,5 +24,6 @@ stages:
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
+      dqn: {torso: tiles}
   - name: report
     type: report

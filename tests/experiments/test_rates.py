@@ -55,7 +55,8 @@ def test_a_classifier_cell_costs_epochs_times_member_samples_at_its_networks_rat
         cost("minigrid", "cnn", patch_lookup=False) * classifier_rate("minigrid") / classifier_rate("small"))
 
 
-def test_an_agent_cell_costs_its_steps_at_the_agent_rate_and_a_flat_dqn_that_never_updates_less(tmp_path: Path) -> None:
+def test_an_agent_cell_costs_its_steps_at_the_agent_rate_the_tile_torso_and_a_flat_dqn_that_never_updates_less(
+        tmp_path: Path) -> None:
     stage = STAGE_TYPES["run-agent"]
 
     def cost(**params: object) -> float:
@@ -65,3 +66,5 @@ def test_an_agent_cell_costs_its_steps_at_the_agent_rate_and_a_flat_dqn_that_nev
     assert cost(method="flat-dqn") == cost(method="perfect")
     alone = cost(method="flat-dqn", dqn={"epsilon_start": 1.0, "epsilon_end": 1.0, "replay_start_size": 50_000})
     assert alone == pytest.approx(50_000 / RATES["agent_env_steps_per_s_no_updates"])
+    tiles = cost(method="perfect", dqn={"torso": "tiles"})
+    assert tiles == pytest.approx(50_000 / RATES["agent_env_steps_per_s_tiles"]) and tiles < cost(method="perfect")

@@ -261,3 +261,28 @@ def test_a_member_tied_for_the_most_choices_is_not_right_and_the_tie_is_named(tm
                                                         {"kind": "never", "variant": 0}]}}
     entry = run_selection(fake_run(tmp_path, planted, [0] * 5 + [1] * 5))["subgoals"]["CollectRedKey"]
     assert entry["most_chosen_tied"] and not entry["most_chosen_is_right"]
+
+
+def test_the_unrun_figure5_specs_put_option_agents_on_the_tile_torso_and_share_their_baselines(tmp_path: Path):
+    """doormultikey-tasks, -paper-regime and -redundancy run every option agent on the tile-id
+    torso and pfrl's flat DQN on frames; the paper regime's perfect and flat cells and the
+    redundancy control's one-policy cells are doormultikey-tasks cells, config for config, so
+    `--reuse` copies them."""
+    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.spec import load_spec
+
+    def agents(name: str) -> list:
+        return [c for c in plan(load_spec(name, runs=tmp_path / name)) if c.stage.type == "run-agent"]
+
+    def location_free(cell) -> str:
+        return json.dumps({k: v for k, v in cell.config.items() if k != "out"}, sort_keys=True)
+
+    specs = {name: agents(name) for name in ("doormultikey-tasks", "doormultikey-paper-regime", "doormultikey-redundancy")}
+    for cells in specs.values():
+        for cell in cells:
+            assert cell.config["dqn"]["torso"] == ("frames" if cell.config["method"].startswith("flat") else "tiles")
+    tasks = {location_free(c) for c in specs["doormultikey-tasks"] if not c.deps}
+    baselines = [c for c in specs["doormultikey-paper-regime"] if not c.deps]
+    assert len(baselines) == 42 and all(location_free(c) in tasks for c in baselines)
+    single = [c for c in specs["doormultikey-redundancy"] if c.config["policies"] == 1]
+    assert len(single) == 14 and all(location_free(c) in tasks for c in single)

@@ -35,6 +35,7 @@ RATES = {
     "classifier_member_samples_per_s_minigrid_patches": 4_040,  # minigrid with patch_lookup
     "classifier_unlabeled_factor_minigrid_patches": 1.46,
     "agent_env_steps_per_s": 180,  # 100k-step perfect and planted runs, two at a time on 2 cores
+    "agent_env_steps_per_s_tiles": 250,  # the same with dqn torso tiles: 180 x its measured 1.39x
     "agent_env_steps_per_s_no_updates": 4_800,  # the explorer alone: a flat DQN that never updates
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
@@ -54,7 +55,9 @@ done marker) of the 18 100k-step cells doormultikey-planted-k ran (perfect, plan
 5: 173-204 steps/s, median 182, two at a time beside other work; earlier perfect and planted K=3
 cells measured 152-170 and, on a quieter machine, about 240), and of doormultikey-planted's
 explorer-alone cells (a flat DQN whose replay never reaches its start size, so it never updates:
-4,700-4,900 steps/s). Montezuma: collection and the option DQN on frame replay
+4,700-4,900 steps/s). Agents on the tile-id torso (`dqn.torso = "tiles"`): that rate times the
+1.39x of a 20k-step perfect run measured both ways side by side (docs/benchmarks.md), until
+sweep cells measure it. Montezuma: collection and the option DQN on frame replay
 (docs/benchmarks.md)."""
 
 SAME_COST = {"minigrid-max": "minigrid"}
@@ -319,8 +322,10 @@ def _run_run_agent(config: dict[str, Any], folder: Path) -> Path:
 
 
 def _estimate_run_agent(config: dict[str, Any], inputs: Inputs) -> float:
-    updates = config["method"] != "flat-dqn" or config["dqn"]["replay_start_size"] < config["steps"]
-    return config["steps"] / RATES["agent_env_steps_per_s" if updates else "agent_env_steps_per_s_no_updates"]
+    if config["method"] == "flat-dqn" and config["dqn"]["replay_start_size"] >= config["steps"]:
+        return config["steps"] / RATES["agent_env_steps_per_s_no_updates"]
+    tiles = config["dqn"].get("torso") == "tiles"
+    return config["steps"] / RATES["agent_env_steps_per_s_tiles" if tiles else "agent_env_steps_per_s"]
 
 
 def _build_eval_classifiers(params: dict[str, Any], folder: Path) -> dict[str, Any]:
