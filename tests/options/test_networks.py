@@ -142,3 +142,17 @@ def test_neighbours_name_each_cells_3x3_neighbours() -> None:
                     ny, nx = y + k // 3 - 1, x + k % 3 - 1
                     inside = 0 <= ny < cells and 0 <= nx < cells
                     assert near[i, y, x, k] == (ids[i, ny, nx] if inside else n_tiles)
+
+
+def test_a_single_state_skips_the_distinct_neighbourhoods_and_keeps_its_features() -> None:
+    """One state (a greedy action) takes the path without `torch.unique`: its features are
+    those the same state gets inside a batch (up to the linear layer's rounding, which differs
+    between one row and many)."""
+    env = DoorMultiKeyEnv(task_seed=3)
+    ids = torch.from_numpy(env.renderer.tile_ids(varied_states(env, 8)))
+    torch.manual_seed(0)
+    torso = TileTorso(env.renderer.tiles, grid=grid_of(env.renderer))
+    with torch.no_grad():
+        batch = torso(ids)
+        for i in range(len(ids)):
+            torch.testing.assert_close(torso(ids[i:i + 1])[0], batch[i], rtol=1e-6, atol=1e-6)
