@@ -286,3 +286,23 @@ def test_the_unrun_figure5_specs_put_option_agents_on_the_tile_torso_and_share_t
     assert len(baselines) == 42 and all(location_free(c) in tasks for c in baselines)
     single = [c for c in specs["doormultikey-redundancy"] if c.config["policies"] == 1]
     assert len(single) == 14 and all(location_free(c) in tasks for c in single)
+
+
+def test_the_redundancy_row_sets_perfect_with_three_policies_against_one_and_the_ensembles():
+    from hypcli.experiments.reporting.report import redundancy_row
+
+    def run(method: str, task: int, final: float, policies: int = 1) -> dict:
+        return {"method": method, "task_seed": task, "seed": 0, "config": {"policies": policies},
+                "summary": {"final_mean_reward": final}}
+
+    one = [run("perfect", 3, 0.3), run("perfect", 4, 0.9)]
+    assert redundancy_row(one) == []  # no perfect with several policies: no row
+    (row,) = redundancy_row(one + [run("perfect", 3, 0.9, 3), run("perfect", 4, 0.9, 3), run("standard", 3, 0.8)])
+    assert row.verdict == "x3 above perfect"
+    assert row.measurement.startswith("perfect x3 policies 0.900 ± 0.000, perfect 0.600 ± 0.300 over 2")
+    assert "standard 0.800 (one run) against x3 0.900 (one run) on 1 of them" in row.measurement
+    assert "divdis" not in row.measurement
+    (row,) = redundancy_row(one + [run("perfect", 3, 0.32, 3), run("perfect", 4, 0.9, 3)])
+    assert row.verdict == "no gain"
+    (row,) = redundancy_row([run("perfect", 3, 0.3), run("perfect", 5, 0.9, 3)])
+    assert row.verdict == "not run"

@@ -29,6 +29,11 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
   members differ by more than DIFFER); otherwise its row says what produced the gap. The
   explorer alone (a control) is at most FAIL. These rows come once for the default agent
   settings and once more for each other setting the runs have (`labels.setting`).
+- Redundancy control (when perfect ran with several policies per termination): perfect with
+  P policies against perfect with one on the same (task, seed) pairs, within PLANTED_NEAR or
+  not, and standard and divdis beside them where they ran on those pairs: an ensemble whose
+  members agree is perfect with several policies, so a gain of the ensembles that perfect
+  with as many policies shares is redundancy, not a better hypothesis.
 """
 
 from __future__ import annotations
@@ -293,6 +298,43 @@ def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
             ("flat-dqn", "flat-ppo"), f"flat-dqn and flat-ppo each at most {FAIL}",
             lambda m: m["flat-dqn"] <= FAIL and m["flat-ppo"] <= FAIL),
     ]
+
+
+def redundancy_row(runs: list[dict[str, Any]]) -> list[Row]:
+    """The redundancy control, when perfect ran with more than one policy per termination."""
+    from hypcli.experiments.reporting.labels import setting
+
+    def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
+        return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
+                for r in runs if setting(r) == "" and select(r)}
+
+    def perfect_with(p: int) -> Callable[[dict[str, Any]], bool]:
+        return lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == p
+
+    counts = sorted({int(r["config"].get("policies", 1)) for r in runs if r["method"] == "perfect"} - {1})
+    if not counts:
+        return []
+    p = counts[-1]
+    many, one = finals(perfect_with(p)), finals(perfect_with(1))
+    common = sorted(set(many) & set(one))
+    paper = ("(not in the paper; a control) several policies per true termination: what an ensemble "
+             "whose members agree adds over perfect without a better hypothesis.")
+    crit = (f"perfect x{p} policies within {PLANTED_NEAR} of perfect on the same tasks and seeds "
+            f"(\"no gain\"), or above or below it")
+    if not common:
+        return [Row("Redundancy control", paper, f"no perfect x{p} and perfect runs on the same tasks and seeds",
+                    "not run", crit)]
+    a, b = [many[c] for c in common], [one[c] for c in common]
+    text = f"perfect x{p} policies {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
+    for method in ("standard", "divdis"):
+        theirs = finals(lambda r, m=method: r["method"] == m)
+        shared = [c for c in common if c in theirs]
+        if shared:
+            text += (f"; {method} {fmt([theirs[c] for c in shared])} against x{p} "
+                     f"{fmt([many[c] for c in shared])} on {len(shared)} of them")
+    gap = float(np.mean(a) - np.mean(b))
+    word = "no gain" if abs(gap) <= PLANTED_NEAR else (f"x{p} above perfect" if gap > 0 else f"x{p} below perfect")
+    return [Row("Redundancy control", paper, text + " (final mean reward)", word, crit)]
 
 
 def hypothesis_truth(run: dict[str, Any], subgoal: str) -> tuple[float | None, float | None]:
@@ -616,7 +658,7 @@ def write_report(root: Path, out: Path) -> Path:
     selection = selection_table(runs)
     has_dbat = policy is not None and any(c["method"] == "dbat" for c in policy["cells"])
     rows = [*figure2_rows(classifier), figure3_row(policy), *[figure3_row(policy, "dbat")] * has_dbat,
-            *figure5_rows(runs), figure6_row(runs),
+            *figure5_rows(runs), *redundancy_row(runs), figure6_row(runs),
             *selection_rows(runs, selection)]
     check_cnn_by_selection(rows, runs, selection)
     figures = _figures(root, out, runs, classifier, policy)
