@@ -89,8 +89,8 @@ def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) 
     assert final > np.mean([e[1] for e in episodes[:20]]) + 0.15  # the controller learned
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Path, seed: int) -> None:
+@pytest.mark.parametrize("seed, torso", [(0, "frames"), (1, "frames"), (0, "tiles"), (1, "tiles")])
+def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Path, seed: int, torso: str) -> None:
     """The defaults end to end: ground-truth options learn inside the agent from nothing
     (intra-option learning, frontier exploration) and PPO over them reaches the goal in most
     of the last 10% of episodes within 6,000 env steps on a 6x6 task, for two seeds. On an
@@ -99,9 +99,10 @@ def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Pa
     ONEDNN_MAX_CPU_ISA=SSE41 0.982 and 0.895. Raw advantages leave the controller a little
     random, so a late episode can miss; the bar of 0.8 sits below every value measured from
     4,000 steps on and far above the 0.0 of a controller that has not learned. The 8x8 task 4 took 35,000 steps and sat at 0.845 there, too
-    close to its bar of 0.85 for a test."""
+    close to its bar of 0.85 for a test. On the tile-id torso (`torso="tiles"`, which the
+    Figure 5 specs use): 0.983, 0.902 and 0.979 for seeds 0-2, the same under SSE41."""
     run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=6000,
-                                seed=seed, checkpoint=False), show_progress=False)
+                                seed=seed, checkpoint=False, dqn=DQNConfig(torso=torso)), show_progress=False)
     summary = json.loads((run / "run.json").read_text())["summary"]
     assert summary["steps"] == 6000
     assert summary["final_mean_reward"] > 0.8
