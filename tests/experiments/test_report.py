@@ -216,3 +216,26 @@ def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: 
     page = (tmp_path / "out" / "report.md").read_text()
     table = page.split("## Selection per run")[1].split("##")[0]
     assert "| planted K=3 (ppo, plain explorer) | 4 | 1 | never ✗, used 100%, separates |" in table
+
+
+def test_a_method_at_one_setting_of_its_own_joins_the_pool_and_one_at_several_does_not(tmp_path: Path) -> None:
+    """D-BAT at its own weight beside cnn and divdis joins their pool, named by its weight;
+    a method run at two weights (a diversity study) is left out rather than mixed."""
+    from hypcli.experiments.reporting.report import CLASSIFIER_FORMAT, pooled_results
+
+    def cells(root: Path, method: str, weight: float, count: int = 2) -> None:
+        settings = {"scale": "demo", "classifier": {"diversity_weight": weight, "marginal_weight": 0.0}}
+        for seed in range(count):
+            _cell(root / f"{method}-w{weight:g}-s{seed}", CLASSIFIER_FORMAT,
+                  {"key": f"{method}-{seed}", "method": method, "seed": seed, "n_rooms": 1,
+                   "best_balanced_accuracy": 0.6, "settings": settings})
+
+    for method in ("cnn", "divdis"):
+        cells(tmp_path / "one", method, 3e-4, count=3)
+    cells(tmp_path / "one", "dbat", 1.0)
+    pooled = pooled_results(tmp_path / "one", CLASSIFIER_FORMAT)
+    assert sorted({c["method"] for c in pooled["cells"]}) == ["cnn", "dbat", "divdis"]
+    assert pooled["joined"] == {"dbat": "weight 1"} and pooled["settings"]["classifier"]["diversity_weight"] == 3e-4
+    cells(tmp_path / "one", "dbat", 0.1)
+    pooled = pooled_results(tmp_path / "one", CLASSIFIER_FORMAT)
+    assert sorted({c["method"] for c in pooled["cells"]}) == ["cnn", "divdis"] and pooled["joined"] == {}

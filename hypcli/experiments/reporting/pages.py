@@ -151,6 +151,7 @@ def page_data(root: Path, rows: list[Any], figures: list[tuple[str, str]],
         "agents": agents,
         "classifiers": classifier_rows(Path(root)),
         "montezuma_classifier": summarize_classifier(classifier["cells"]) if classifier else [],
+        "montezuma_joined": classifier.get("joined", {}) if classifier else {},
         "montezuma_policy": summarize_policy(policy["cells"]) if policy else [],
         "diversity": diversity or [],
         "selection": selection or [],
@@ -371,8 +372,11 @@ def _by_rooms(summary: list[dict[str, Any]], cell: Any) -> list[str]:
 def _montezuma(data: dict[str, Any]) -> list[str]:
     lines: list[str] = []
     if data["montezuma_classifier"]:
+        joined = "".join(f" {method} at {text}, its only setting here; the others at the settings of "
+                         f"Figure 2's row."
+                         for method, text in data.get("montezuma_joined", {}).items())
         lines += ["## Montezuma: best-member balanced accuracy against room steps", "",
-                  "Mean ± std over seeds (seeds in brackets).", ""]
+                  "Mean ± std over seeds (seeds in brackets)." + joined, ""]
         lines += _by_rooms(data["montezuma_classifier"], lambda c: (
             f"{_num(c['best_balanced_accuracy_mean'])} ± {_num(c['best_balanced_accuracy_std'])} "
             f"({c['seeds']})"))

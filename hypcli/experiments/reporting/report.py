@@ -112,8 +112,10 @@ def agent_runs(root: Path) -> list[dict[str, Any]]:
 def pooled_results(root: Path, fmt_name: str) -> dict[str, Any] | None:
     """The cells of one Montezuma experiment (classifier or option cells of format `fmt_name`)
     under `root`, pooled over folders with the same settings (the group with the most cells);
-    None when there is none."""
-    from hypcli.experiments.stages.montezuma.classifier import read_cells
+    None when there is none. A method that group lacks joins it when all its cells share one
+    settings of their own (D-BAT at its own weight beside cnn and divdis), and `joined` names
+    that setting; a method run at several settings (a diversity study) stays out."""
+    from hypcli.experiments.stages.montezuma.classifier import read_cells, setting
 
     groups: dict[str, list[dict[str, Any]]] = {}
     for cell in read_cells(root, fmt_name):
@@ -121,10 +123,20 @@ def pooled_results(root: Path, fmt_name: str) -> dict[str, Any] | None:
     if not groups:
         return None
     group = max(groups.values(), key=len)
+    others = [g for g in groups.values() if g is not group]
+    joined = {}
+    for method in sorted({c["method"] for g in others for c in g} - {c["method"] for c in group}):
+        holding = [[c for c in g if c["method"] == method] for g in others]
+        holding = [h for h in holding if h]
+        if len(holding) == 1:
+            group = group + holding[0]
+            classifier = holding[0][0]["settings"].get("classifier")
+            if classifier:
+                joined[method] = setting(method, classifier)["setting"][len(method) + 2:] or "its own settings"
     cells: dict[tuple, dict[str, Any]] = {}
     for cell in group:
         cells.setdefault((cell["method"], cell["seed"], cell["n_rooms"], cell.get("ladder")), cell)
-    return {"cells": list(cells.values()), "settings": group[0]["settings"],
+    return {"cells": list(cells.values()), "settings": group[0]["settings"], "joined": joined,
             "folders": sorted({str(Path(c["folder"]).parent) for c in group})}
 
 
