@@ -115,21 +115,28 @@ class TileTorso(GridTorso):
     def forward(self, ids: torch.Tensor) -> torch.Tensor:
         conv2, linear = self.net[1], self.net[4]
         base = self.n_tiles + 1
+        powers, offsets = digit_weights(base)
         near = self.neighbours(ids)
         if len(ids) == 1:  # a greedy action: too few cells to gain from finding the distinct ones
             unique, inverse = near.view(-1, 9), None
         else:
             # the 3x3 convolution at a cell is a function of its nine neighbours' ids alone: run
             # it once per distinct neighbourhood in the batch (a few hundred of N x cells^2)
-            powers = base ** torch.arange(9)
             codes, inverse = torch.unique((near * powers).sum(-1), return_inverse=True)
             unique = codes[:, None] // powers % base
-        rows = (unique + base * torch.arange(9)).flatten()
+        rows = (unique + offsets).flatten()
         # index_select, not indexing: a fifth of the time forward, half of it backward
         h = F.relu(conv2.bias + self.tables_now().index_select(0, rows).view(len(unique), 9, -1).sum(1))
         if inverse is not None:
             h = h.index_select(0, inverse.flatten())
         return F.relu(linear(h.view(len(ids), -1, h.shape[-1]).transpose(1, 2).flatten(1)))
+
+
+@functools.lru_cache
+def digit_weights(base: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """What a neighbourhood's nine ids are coded and decoded with: the powers of `base` that make
+    them one integer, and the offsets k * base of each neighbour's rows in the 3x3 table."""
+    return base ** torch.arange(9), base * torch.arange(9)
 
 
 @functools.lru_cache
