@@ -312,13 +312,19 @@ def figure5_rows(runs: list[dict[str, Any]]) -> list[Row]:
     ]
 
 
+def final_rewards(runs: list[dict[str, Any]], select: Callable[[dict[str, Any]], bool]
+                  ) -> dict[tuple[int, int], float]:
+    """The final mean reward of each selected run, by (task, seed)."""
+    return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
+            for r in runs if select(r)}
+
+
 def redundancy_row(runs: list[dict[str, Any]]) -> list[Row]:
     """The redundancy control, when perfect ran with more than one policy per termination."""
     from hypcli.experiments.reporting.labels import setting
 
     def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
-        return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
-                for r in runs if setting(r) == "" and select(r)}
+        return final_rewards([r for r in runs if setting(r) == ""], select)
 
     def perfect_with(p: int) -> Callable[[dict[str, Any]], bool]:
         return lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == p
@@ -450,23 +456,19 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     rows.append(_separates_row(by_ppo, name))
     rows.append(_used_row(by_ppo, name))
 
-    def finals(select: Callable[[dict[str, Any]], bool]) -> dict[tuple[int, int], float]:
-        return {(int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
-                for r in runs if select(r)}
-
     def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
         return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
                           and selection_rule(r["config"]) == selection)
 
-    perfect = finals(lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
-    k3 = finals(planted_at(3))
+    perfect = final_rewards(runs, lambda r: r["method"] == "perfect" and int(r["config"].get("policies", 1)) == 1)
+    k3 = final_rewards(runs, planted_at(3))
     common = sorted(set(k3) & set(perfect))
     crit = f"planted K=3 (decoys of every kind, PPO's choice) within {PLANTED_NEAR} of perfect, same tasks and seeds"
     if common:
         a, b = [k3[c] for c in common], [perfect[c] for c in common]
         rules = sorted({selection_rule(r["config"]) for r in runs if r["method"] == "planted"} - {"ppo"})
         extra = "".join(f"; with the {rule} {fmt([b[c] for c in common if c in b])}"
-                        for rule in rules for b in [finals(planted_at(3, rule))] if any(c in b for c in common))
+                        for rule in rules for b in [final_rewards(runs, planted_at(3, rule))] if any(c in b for c in common))
         gap = float(np.mean(a) - np.mean(b))
         # far above perfect is no sign of selection: it names where perfect failed and planted did not
         above = [f"task {t} seed {s}" for t, s in common if perfect[(t, s)] < 0.5 <= k3[(t, s)]]
