@@ -75,8 +75,10 @@ def test_standardised_advantages_drift_the_choice_before_any_reward_and_raw_ones
 def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) -> None:
     """End to end: `train-options` learns ground-truth DQN options, then PPO over them solves
     a 6x6 task (optimum ~0.95: the goal ~15 steps away, reward 1 - 0.9 * steps / 100). The
-    10,000 pretraining steps count against the agent's budget of 18,000."""
-    dqn = DQNConfig(epsilon_decay_steps=1500)
+    10,000 pretraining steps count against the agent's budget of 18,000. On the tile-id torso
+    that the Figure 5 specs use (a third less CPU than frames here): 0.946 for seeds 0 and 1 on
+    an AMD EPYC, seed 0 the same under ONEDNN_MAX_CPU_ISA=SSE41 and on frames."""
+    dqn = DQNConfig(epsilon_decay_steps=1500, torso="tiles")
     options = run_train_options(TrainOptionsConfig(out=tmp_path / "opts", task_seed=3, grid_size=6, steps=2000,
                                                    timeout=20, eval_episodes=10, dqn=dqn), show_progress=False)
     run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=18000,
@@ -89,7 +91,7 @@ def test_perfect_agent_with_learned_options_solves_a_small_task(tmp_path: Path) 
     assert final > np.mean([e[1] for e in episodes[:20]]) + 0.15  # the controller learned
 
 
-@pytest.mark.parametrize("seed, torso", [(0, "frames"), (1, "frames"), (0, "tiles"), (1, "tiles")])
+@pytest.mark.parametrize("seed, torso", [(0, "frames"), (1, "frames"), (0, "tiles")])
 def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Path, seed: int, torso: str) -> None:
     """The defaults end to end: ground-truth options learn inside the agent from nothing
     (intra-option learning, frontier exploration) and PPO over them reaches the goal in most
@@ -100,7 +102,8 @@ def test_perfect_agent_solves_a_task_with_options_learned_inside_it(tmp_path: Pa
     random, so a late episode can miss; the bar of 0.8 sits below every value measured from
     4,000 steps on and far above the 0.0 of a controller that has not learned. The 8x8 task 4 took 35,000 steps and sat at 0.845 there, too
     close to its bar of 0.85 for a test. On the tile-id torso (`torso="tiles"`, which the
-    Figure 5 specs use): 0.983, 0.902 and 0.979 for seeds 0-2, the same under SSE41."""
+    Figure 5 specs use): 0.983, 0.902 and 0.979 for seeds 0-2, the same under SSE41; one seed
+    here, since the learned-options test above runs on tiles too."""
     run = run_agent(AgentConfig(method="perfect", out=tmp_path / "agent", task_seed=3, grid_size=6, steps=6000,
                                 seed=seed, checkpoint=False, dqn=DQNConfig(torso=torso)), show_progress=False)
     summary = json.loads((run / "run.json").read_text())["summary"]
