@@ -17,16 +17,15 @@ import typer.core
 from rich.console import Console
 
 from hypcli import __version__
-from hypcli.agent.hierarchical import AgentConfig
-from hypcli.classifiers.config import PRESET_KEYS, ClassifierConfig
-from hypcli.classifiers.evaluate import EvalConfig
+from hypcli.agent.config import AgentConfig
+from hypcli.classifiers.config import PRESET_KEYS, ClassifierConfig, EvalConfig
 from hypcli.data.collect_minigrid import MiniGridCollectConfig
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.envs.ladders import PAPER_ROOM_STEPS
 from hypcli.errors import HypError
-from hypcli.experiments.stages.montezuma.classifier import MontezumaClassifierConfig
-from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
-from hypcli.options.train import TrainOptionsConfig
+from hypcli.experiments.stages.montezuma.config import (MontezumaClassifierConfig,
+                                                        MontezumaPolicyConfig)
+from hypcli.options.config import TrainOptionsConfig
 from hypcli.runfolder import claim_output
 from hypcli.settings import FiniteFloat, default, field_type, given, option
 from hypcli.validation import MAX_SEED

@@ -1,4 +1,5 @@
-"""Training configs: packaged YAML presets, user copies of them, and command-line overrides."""
+"""Classifier configs, free of torch: training (packaged YAML presets, user copies of them, and
+command-line overrides) and evaluation (`EvalConfig`)."""
 
 from __future__ import annotations
 
@@ -7,15 +8,15 @@ import functools
 from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import yaml
 
-from hypcli.classifiers.model import ARCHS
+from hypcli.classifiers.archs import ARCHS
 from hypcli.errors import HypError
 from hypcli.provenance import NEUTRAL
 from hypcli.settings import build, given
-from hypcli.validation import Count, NonNegative, Positive, Seed, check, one_of
+from hypcli.validation import Count, NonNegative, Positive, Range, Seed, check, one_of
 
 METHODS = ("cnn", "standard", "divdis", "dbat")
 """cnn: one classifier; standard: k members diverse only by initialisation; divdis: k members
@@ -163,3 +164,21 @@ def resolve_config(domain: str, preset: str | None = None, **overrides: Any) -> 
     config = replace(load_preset(preset or domain, domain), **given(ClassifierConfig, **overrides))
     config.subgoals = tuple(config.subgoals)
     return config.validate()
+
+
+METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
+DEFAULT_BEST_BY = "balanced_accuracy"
+
+
+@dataclass
+class EvalConfig:
+    """What an evaluation of a classifier run takes (`hyp eval-classifiers`, a sweep's cell)."""
+
+    best_by: str = DEFAULT_BEST_BY
+    """Metric that picks the best member: balanced_accuracy, accuracy, precision, recall."""
+    threshold: Annotated[float, Range(0.0, 1.0, open_lo=True, open_hi=True)] = 0.5
+    """Probability above which a member says 'holds'."""
+
+    def __post_init__(self) -> None:
+        one_of("best_by", self.best_by, METRICS)
+        check(self)

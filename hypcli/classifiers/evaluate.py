@@ -14,37 +14,20 @@ in balanced accuracy).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
 from rich.table import Table
 
 from hypcli.atomic import write_json
+from hypcli.classifiers.config import DEFAULT_BEST_BY, EvalConfig
 from hypcli.classifiers.run import ClassifierRun
 from hypcli.errors import HypError
 from hypcli.provenance import provenance, sha256
-from hypcli.validation import Range, check, one_of
 
-METRICS = ("accuracy", "balanced_accuracy", "precision", "recall")
-DEFAULT_BEST_BY = "balanced_accuracy"
 TASK_FIELDS = {"minigrid": "task_seed"}
 """The per-sample state field that names a sample's task, per domain (none: no per-task part)."""
-
-
-@dataclass
-class EvalConfig:
-    """What an evaluation of a classifier run takes (`hyp eval-classifiers`, a sweep's cell)."""
-
-    best_by: str = DEFAULT_BEST_BY
-    """Metric that picks the best member: balanced_accuracy, accuracy, precision, recall."""
-    threshold: Annotated[float, Range(0.0, 1.0, open_lo=True, open_hi=True)] = 0.5
-    """Probability above which a member says 'holds'."""
-
-    def __post_init__(self) -> None:
-        one_of("best_by", self.best_by, METRICS)
-        check(self)
 
 
 def binary_metrics(prob: np.ndarray, labels: np.ndarray, threshold: float = 0.5) -> dict[str, Any]:

@@ -1,11 +1,17 @@
-"""Options: a hypothesis (classifier member or ground truth) as termination, a DQN, a timeout."""
+"""Options: a hypothesis (classifier member or ground truth) as termination, a DQN, a timeout.
 
-from hypcli.options.dqn import DQNConfig
-from hypcli.options.frames import Frames, GridFrames, StackFrames
-from hypcli.options.option import Execution, Option, OptionSet
-from hypcli.options.termination import (ClassifierTermination, PredicateTermination, Termination,
-                                        classifier_terminations, perfect_terminations)
+Everything but `DQNConfig` is imported on first use, so that the options' settings
+(`hypcli.options.config`) come without torch."""
+
+from hypcli.lazy import lazy_attributes
+from hypcli.options.config import DQNConfig
 
 __all__ = ["ClassifierTermination", "DQNConfig", "Execution", "Frames", "GridFrames", "Option", "OptionSet",
            "PredicateTermination", "StackFrames",
            "Termination", "classifier_terminations", "perfect_terminations"]
+
+__getattr__ = lazy_attributes(__name__, {
+    **dict.fromkeys(["Frames", "GridFrames", "StackFrames"], "frames"),
+    **dict.fromkeys(["Execution", "Option", "OptionSet"], "option"),
+    **dict.fromkeys(["ClassifierTermination", "PredicateTermination", "Termination",
+                     "classifier_terminations", "perfect_terminations"], "termination")})

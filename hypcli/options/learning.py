@@ -32,14 +32,12 @@ from hypcli.envs.render import LayoutRenderer
 from hypcli.errors import HypError
 from hypcli.options.checkpoint import (TorchState, dqn_state, explorer_state, load_dqn_state,
                                        load_explorer_state, load_replay_state, replay_state)
-from hypcli.options.dqn import (DQNConfig, act_exploring, check_update_intervals, epsilon_greedy, make_dqn,
-                                random_branch, reward_explorer)
+from hypcli.options.config import LEARNING, DQNConfig, check_update_intervals
+from hypcli.options.dqn import (act_exploring, epsilon_greedy, make_dqn, random_branch,
+                                reward_explorer)
 from hypcli.options.frames import Frames, GridFrames
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
 from hypcli.options.priority_tree import prioritized_replay
-
-LEARNING = ("intra", "separate")
-"""The option learners: intra-option Q-learning (shared) or one DQN per option."""
 
 
 class OptionLearner(Protocol):

@@ -14,71 +14,21 @@ needs the red key) almost never sees its reward.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
 
 from hypcli.atomic import atomic_path, write_csv
 from hypcli.envs.doormultikey import DoorMultiKeyEnv
-from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
-from hypcli.errors import HypError
+from hypcli.envs.predicates import predicate_table
+from hypcli.options.config import TrainOptionsConfig
 from hypcli.options.doormultikey import load_terminations, make_options
-from hypcli.options.dqn import DQNConfig
-from hypcli.options.learning import LEARNING
 from hypcli.options.option import Option, OptionSet
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.progress import OnProgress, bar_progress, progress_bar
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
-from hypcli.validation import Count, Fraction, Range, Seed, check, one_of
-
-
-@dataclass
-class TrainOptionsConfig:
-    """What `hyp train-options` needs. `classifiers=None` trains ground-truth (`perfect`) options."""
-
-    out: Path
-    """Output folder."""
-    classifiers: Path | None = None
-    """A classifier run (`hyp train-classifiers`); omit for ground-truth (perfect) options."""
-    task_seed: Seed = 3
-    """The task (layout seed) to train in."""
-    steps: Count = 20_000
-    """Env steps of training per option."""
-    seed: Seed = 0
-    """Seed of networks, exploration and replay."""
-    timeout: Count = 50
-    """Option timeout T_o in steps."""
-    eval_episodes: Count = 100
-    """Evaluation executions per option."""
-    eval_epsilon: Fraction = 0.05
-    """Epsilon of the evaluation executions."""
-    chain_starts: Fraction = 0.5
-    """Fraction of training executions that start where an option of another subgoal fired (the
-    rest start at the task's start state)."""
-    learning: str = "intra"
-    """How options learn: intra (every option from every step, one shared replay) or separate
-    (each option from its own executions)."""
-    subgoals: tuple[str, ...] | None = None
-    """Comma-separated subset of subgoals."""
-    grid_size: Annotated[int, Range(6)] = 8
-    """Side of the DoorMultiKey grid."""
-    dqn: DQNConfig = field(default_factory=DQNConfig)
-    """The options' DQN settings."""
-    force: bool = False
-    """Overwrite an existing output folder."""
-
-    def __post_init__(self) -> None:
-        one_of("option learning", self.learning, LEARNING)
-        check(self)
-        if self.subgoals is not None:
-            if not self.subgoals:
-                raise HypError("no subgoals given; name one or more, or leave the setting out "
-                               "for all")
-            for subgoal in self.subgoals:
-                one_of("subgoal", subgoal, MINIGRID_SUBGOALS)
 
 
 ROUND_STEPS = 1000

@@ -17,10 +17,11 @@ import pytest
 from hypcli.errors import HypError
 from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
 from hypcli.experiments.stages.montezuma.commands import run_montezuma_classifier
-from hypcli.experiments.stages.montezuma.classifier import (SCALES, MontezumaClassifierConfig,
+from hypcli.experiments.stages.montezuma.classifier import (MontezumaClassifierConfig,
                                                             _classifier_config, check_config,
                                                             grid_stages, member_scores, open_data,
                                                             read_cells, training_data)
+from hypcli.experiments.stages.montezuma.config import CLASSIFIER_SCALES
 
 TINY = dict(scale="demo", seeds=(0,), rooms=(1, 0), epochs=1, members=2, show_progress=False)
 
@@ -153,7 +154,7 @@ def test_member_scores() -> None:
 
 
 def test_demo_scale_trains_a_fixed_number_of_steps() -> None:
-    demo = SCALES["demo"]
+    demo = CLASSIFIER_SCALES["demo"]
     assert demo.cell_epochs(447, 64) * 7 >= demo.steps  # one room: 7 steps per epoch
     assert demo.cell_epochs(1367, 64) == 3
     assert replace(demo, epochs=4).cell_epochs(10, 64) == 4
@@ -164,7 +165,7 @@ def test_the_default_steps_are_the_authors_and_cover_every_ladder_room() -> None
     assert config.room_steps() == PAPER_ROOM_STEPS and len(config.room_steps()) == 7
     assert [s[-1] for s in PAPER_ROOM_STEPS] == [1, 6, 10, 9, 21, 19, 22]  # the positive rooms' order
     assert sorted(r for s in PAPER_ROOM_STEPS for r in s) == sorted(LADDER_ROOMS)
-    assert SCALES["paper"].epochs == 130 and config.methods == ("cnn", "standard", "divdis")
+    assert CLASSIFIER_SCALES["paper"].epochs == 130 and config.methods == ("cnn", "standard", "divdis")
 
 
 def test_room_steps_and_counts_give_the_cells() -> None:

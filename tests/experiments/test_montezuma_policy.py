@@ -18,9 +18,9 @@ from hypcli.errors import HypError
 from hypcli.experiments.stages.montezuma import policy as montezuma_policy
 from hypcli.experiments.stages.montezuma.commands import run_montezuma_policy
 from hypcli.experiments.stages.montezuma.classifier import read_cells
-from hypcli.experiments.stages.montezuma.policy import (OPTION_FORMAT, SCALES,
-                                                        MontezumaPolicyConfig, PolicyScale,
-                                                        summarize)
+from hypcli.experiments.stages.montezuma.config import POLICY_SCALES
+from hypcli.experiments.stages.montezuma.policy import (OPTION_FORMAT, MontezumaPolicyConfig,
+                                                        PolicyScale, summarize)
 
 # 80 DQN steps (updates from step 32), 3 executions of at most 12 steps, two ladders:
 # room 1's left ladder and 14 -> 22 (room 22 is never trained on: Figure 4's room).
@@ -31,7 +31,7 @@ TINY_SCALE = PolicyScale(steps=80, epsilon_decay_steps=100, replay_size=500, rep
 
 @pytest.fixture(autouse=True)
 def tiny_scale(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(SCALES, "tiny", TINY_SCALE)
+    monkeypatch.setitem(POLICY_SCALES, "tiny", TINY_SCALE)
 
 
 def _write(path: Path, record: dict) -> None:
@@ -71,11 +71,11 @@ def _config(classifiers: Path, out: Path) -> MontezumaPolicyConfig:
 
 @pytest.fixture(scope="module")
 def tiny_run(classifier_experiment: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    SCALES["tiny"] = TINY_SCALE  # module-scoped: the autouse monkeypatch is function-scoped
+    POLICY_SCALES["tiny"] = TINY_SCALE  # module-scoped: the autouse monkeypatch is function-scoped
     try:
         return run_montezuma_policy(_config(classifier_experiment, tmp_path_factory.mktemp("mzp") / "run"))
     finally:
-        del SCALES["tiny"]
+        del POLICY_SCALES["tiny"]
 
 
 def test_tiny_run_writes_csv_json_and_figures(tiny_run: Path) -> None:
@@ -278,10 +278,10 @@ def test_figure4_shows_a_ladder_whose_base_room_was_never_trained_on() -> None:
 
 
 def test_scales_follow_the_paper() -> None:
-    paper = SCALES["paper"]
+    paper = POLICY_SCALES["paper"]
     assert paper.steps == 300_000 and paper.epsilon_decay_steps == 400_000
     assert paper.executions == 100 and paper.ladders is None and paper.room_counts is None
-    demo = SCALES["demo"]
+    demo = POLICY_SCALES["demo"]
     assert demo.epsilon_decay_steps * 3 == pytest.approx(demo.steps * 4, abs=3)
     assert montezuma_policy.MontezumaPolicyConfig(scale="paper").dqn().epsilon_decay_steps == 400_000
 

@@ -259,7 +259,7 @@ def _estimate_train_classifiers(config: dict[str, Any], inputs: Inputs) -> float
 
 
 def _build_train_options(params: dict[str, Any], folder: Path) -> Any:
-    from hypcli.options.train import TrainOptionsConfig
+    from hypcli.options.config import TrainOptionsConfig
 
     return make_config(TrainOptionsConfig, params, "train-options", out=folder, force=True)
 
@@ -335,7 +335,7 @@ def _build_eval_classifiers(params: dict[str, Any], folder: Path) -> dict[str, A
         raise HypError(f"eval-classifiers: unknown parameter '{unknown[0]}' (known: {', '.join(sorted(allowed))})")
     if "run" not in params or not params.get("data"):
         raise HypError("eval-classifiers: 'run' (a classifier run) and 'data' (datasets) are required")
-    from hypcli.classifiers.evaluate import EvalConfig
+    from hypcli.classifiers.config import EvalConfig
 
     data = params["data"] if isinstance(params["data"], list) else [params["data"]]
     settings = EvalConfig(**{k: params[k] for k in ("best_by", "threshold") if k in params})
@@ -488,7 +488,7 @@ def _run_montezuma_policy(config: dict[str, Any], folder: Path) -> Path:
 
 
 def _estimate_montezuma_policy(config: dict[str, Any], inputs: Inputs) -> float:
-    from hypcli.experiments.stages.montezuma.policy import MontezumaPolicyConfig
+    from hypcli.experiments.stages.montezuma.config import MontezumaPolicyConfig
 
     scale = _rebuild(MontezumaPolicyConfig, config).resolved_scale()
     return (scale.steps + scale.executions * scale.max_episode_steps) \

@@ -33,7 +33,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,12 +42,13 @@ import torch
 
 from hypcli.data.collect_montezuma import MontezumaCollectConfig
 from hypcli.data.schema import SubgoalDataset, open_dataset
-from hypcli.envs.ladders import BASE_ROOMS, LADDER_ROOMS, PAPER_ROOM_STEPS
-from hypcli.envs.montezuma import NUM_ROOMS, check_room
+from hypcli.envs.ladders import LADDER_ROOMS, PAPER_ROOM_STEPS
+from hypcli.envs.montezuma import NUM_ROOMS
 from hypcli.errors import HypError, known
+from hypcli.experiments.stages.montezuma.config import (CLASSIFIER_SCALES, EXPERIMENT_METHODS,
+                                                        Collection, MontezumaClassifierConfig)
 from hypcli.provenance import find_records, jsonable
 from hypcli.runfolder import COMPLETE, RECORD, RunFolder
-from hypcli.validation import Count, NonNegative, Seed, check
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_classifier"
 EXPERIMENT_VERSION = 4
@@ -56,159 +57,11 @@ CELL_FORMAT = "hypcli.experiments.montezuma_classifier.cell"
 CELL_VERSION = 1
 CELL_WHAT = "Montezuma classifier cell"
 SUBGOAL = "ClimbDownLadder"
-EXPERIMENT_METHODS = ("cnn", "standard", "divdis", "dbat")
-DEFAULT_METHODS = ("cnn", "standard", "divdis")
 UNLABELED_METHODS = ("divdis", "dbat")  # the methods that train on unlabeled states
 DATASET_SEEDS = {"train": 0, "eval": 1, "unlabeled": 2, "confirm": 3}
 """The collection seed of each dataset: the eval set is other placements and walks than the
 training set; confirm is a second evaluation set that no step of the experiment sees."""
 THRESHOLD = 0.5  # a member says "at a ladder base" when its probability exceeds this
-
-
-@dataclass(frozen=True)
-class Collection:
-    """How densely `hyp collect montezuma` samples each room (see MontezumaCollectConfig)."""
-
-    offset: int = 14
-    placement_steps: int = 6
-    explore_episodes: int = 16
-    explore_steps: int = 40
-
-
-@dataclass(frozen=True)
-class Scale:
-    """Everything a scale fixes: network, training length and the density of the datasets.
-
-    Training length is `epochs` passes over the labeled data or, with `steps`, about that many
-    gradient steps per cell (ceil(steps / steps per epoch) epochs), so every room count gets
-    the same number of updates. Learning rate 5e-4, diversity weight 3e-4, L2 5e-4, 6 members
-    and batch size 64 always come from the Montezuma preset (the paper's values).
-    """
-
-    arch: str
-    epochs: int | None
-    steps: int | None
-    train: Collection
-    eval: Collection
-    unlabeled: Collection
-
-    def cell_epochs(self, train_states: int, batch_size: int) -> int:
-        if self.epochs is not None:
-            return self.epochs
-        assert self.steps is not None
-        return max(1, -(-self.steps // -(-train_states // batch_size)))
-
-
-SCALES: dict[str, Scale] = {
-    # The paper's networks (Nature-DQN CNN), the authors' 130 epochs per step, the full
-    # collection.
-    "paper": Scale(arch="nature", epochs=130, steps=None, train=Collection(), eval=Collection(),
-                   unlabeled=Collection()),
-    # ~10 minutes on 2 shared CPU cores: the small CNN, 60 gradient steps per cell (about 9
-    # epochs of one room, 3 of seven), and sparser data in every room.
-    "demo": Scale(arch="small", epochs=None, steps=60,
-                  train=Collection(offset=6, placement_steps=3, explore_episodes=4, explore_steps=25),
-                  eval=Collection(offset=6, placement_steps=2, explore_episodes=3, explore_steps=20),
-                  unlabeled=Collection(offset=4, placement_steps=2, explore_episodes=4,
-                                       explore_steps=20)),
-    # The diversity study: the demo's network and data, 5x its training (300 gradient steps
-    # per cell), so that one room is learned at all.
-    "study": Scale(arch="small", epochs=None, steps=300,
-                   train=Collection(offset=6, placement_steps=3, explore_episodes=4, explore_steps=25),
-                   eval=Collection(offset=6, placement_steps=2, explore_episodes=3, explore_steps=20),
-                   unlabeled=Collection(offset=4, placement_steps=2, explore_episodes=4,
-                                        explore_steps=20)),
-}
-
-
-@dataclass
-class MontezumaClassifierConfig:
-    """One classifier experiment (Figure 2): a scale, the seeds and methods, the room steps, a
-    folder. `epochs`, `arch`, `members` and the two weights override the scale and the preset."""
-
-    out: Path = Path("runs/montezuma-classifier")
-    """Run folder (resumed if it exists)."""
-    scale: str = "demo"
-    """demo (~10 min on 2 CPU cores), study (the diversity study's) or paper."""
-    seeds: tuple[Seed, ...] = (0, 1, 2)
-    """Classifier seeds."""
-    methods: tuple[str, ...] = DEFAULT_METHODS
-    """Methods, a subset of cnn, standard, divdis and dbat."""
-    rooms: tuple[int | tuple[int, ...], ...] = PAPER_ROOM_STEPS
-    """Labeled rooms in the order they are added, one room or a group of rooms per step ('+'
-    joins the rooms of one step: 1,2+6,0+4+10)."""
-    room_counts: tuple[int, ...] | None = None
-    """Train only after these numbers of steps, e.g. 1,7."""
-    epochs: Count | None = None
-    """Fixed epochs per cell, overriding the scale's."""
-    arch: str | None = None
-    """Network, overriding the scale's (see hypcli/classifiers/model.py ARCHS)."""
-    members: Count | None = None
-    """Members per ensemble, overriding the preset's 6."""
-    diversity_weight: NonNegative | None = None
-    """Weight of the DivDis (or D-BAT) diversity term, overriding the preset's 3e-4."""
-    marginal_weight: NonNegative | None = None
-    """Weight of DivDis's marginal regulariser, overriding the preset's 0."""
-    threads: Count = 1
-    """torch threads."""
-    force: bool = False
-    """Discard the run in the folder and start over."""
-    show_progress: bool = True
-    """Show progress bars."""
-    data: dict[str, str] | None = None
-    """One cell's datasets by name (train, eval, unlabeled); the command and the sweep set it."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Check every setting: a bad one raises a one-line HypError naming it, whichever way
-        the config was made (the CLI, a sweep cell's YAML, a Python caller)."""
-        check(self)
-        self.resolved_scale()
-        steps = tuple(tuple(check_room(r) for r in step) for step in self.room_steps())
-        if not steps or not all(steps):
-            raise HypError("no rooms given" if not steps else "a room step names no room")
-        rooms = tuple(r for step in steps for r in step)
-        for room in rooms:
-            if room not in LADDER_ROOMS:
-                raise HypError(f"room {room} has no ladder, so it cannot give labeled "
-                               f"ClimbDownLadder data (ladder rooms: "
-                               f"{', '.join(map(str, LADDER_ROOMS))})")
-        if len(set(rooms)) != len(rooms):
-            raise HypError(f"room order {','.join(map(str, rooms))} names a room twice")
-        if not set(steps[0]) & set(BASE_ROOMS):
-            raise HypError(f"the first step ({'+'.join(map(str, steps[0]))}) has no ladder base, "
-                           f"so it gives no positives; start with one of "
-                           f"{', '.join(map(str, BASE_ROOMS))}")
-        counts = self.counts()
-        if any(not 1 <= n <= len(steps) for n in counts) or len(set(counts)) != len(counts):
-            raise HypError(f"room counts {','.join(map(str, counts))}: give distinct step counts "
-                           f"from 1 to {len(steps)}")
-        if not self.methods:
-            raise HypError("no methods given")
-        for method in self.methods:
-            if method not in EXPERIMENT_METHODS:
-                raise HypError(f"unknown method '{method}' for this experiment "
-                               f"(known: {', '.join(EXPERIMENT_METHODS)})")
-        if not self.seeds:
-            raise HypError("no seeds given")
-        if self.members == 1 and set(self.methods) - {"cnn"}:
-            raise HypError("ensembles need at least 2 members")
-
-    def room_steps(self) -> tuple[tuple[int, ...], ...]:
-        """`rooms` as one tuple of rooms per step."""
-        return tuple(tuple(r) if isinstance(r, (list, tuple)) else (r,) for r in self.rooms)
-
-    def counts(self) -> tuple[int, ...]:
-        """The numbers of steps after which the methods are trained."""
-        return tuple(self.room_counts) if self.room_counts else tuple(range(1, len(self.rooms) + 1))
-
-    def resolved_scale(self) -> Scale:
-        scale = known(SCALES, self.scale, "scale")
-        if self.epochs is not None:
-            scale = replace(scale, epochs=self.epochs, steps=None)
-        return replace(scale, arch=self.arch or scale.arch)
 
 
 def check_config(config: MontezumaClassifierConfig) -> MontezumaClassifierConfig:
@@ -261,7 +114,7 @@ def collect_config(scale: str, dataset: str, out: Path,
     """The collection of one of the experiment's datasets at `scale`: train (the rooms of the
     order `rooms`), eval and confirm (every ladder room, at the evaluation density) or unlabeled
     (all 24 rooms), each with its own seed (`DATASET_SEEDS`)."""
-    density = known(SCALES, scale, "scale")
+    density = known(CLASSIFIER_SCALES, scale, "scale")
     if dataset not in DATASET_SEEDS:
         raise HypError(f"unknown dataset '{dataset}' (known: {', '.join(DATASET_SEEDS)})")
     chosen = {"train": ([r for step in rooms for r in (step if isinstance(step, (list, tuple)) else [step])],

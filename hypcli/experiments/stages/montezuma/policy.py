@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -55,16 +55,16 @@ from hypcli.atomic import write_csv
 from hypcli.classifiers.run import read_config
 from hypcli.envs.ladders import LADDERS, mean_termination_distance, termination_distance
 from hypcli.envs.montezuma import MontezumaSim
-from hypcli.errors import HypError, known
+from hypcli.errors import HypError
 from hypcli.experiments.stages.montezuma.classifier import (CELL_FORMAT, CELL_VERSION, CELL_WHAT,
-                                                            EXPERIMENT_METHODS, read_experiment, setting)
-from hypcli.options.dqn import DQNConfig
+                                                            read_experiment, setting)
+from hypcli.experiments.stages.montezuma.config import (EXPERIMENT_METHODS, MontezumaPolicyConfig,
+                                                        PolicyScale)
 from hypcli.options.ladder import dqn_updates, ladder_option
 from hypcli.options.option import Execution, Option
 from hypcli.options.pfrl_util import import_pfrl
 from hypcli.provenance import jsonable
 from hypcli.runfolder import RunFolder
-from hypcli.validation import Count, Seed, check, one_of
 
 EXPERIMENT_FORMAT = "hypcli.experiments.montezuma_policy"
 EXPERIMENT_VERSION = 3
@@ -76,123 +76,6 @@ METHODS = EXPERIMENT_METHODS
 """Every method the classifier experiment trains: cnn, standard, divdis and D-BAT."""
 THRESHOLD = 0.5
 EVAL_EPSILON = 0.05
-
-
-@dataclass(frozen=True)
-class PolicyScale:
-    """What a scale fixes: the option budget, the executions and which cells are run.
-
-    `seeds` / `room_counts` / `ladders` (indices into LADDERS) None means all that the
-    classifier experiment has.
-    """
-
-    steps: int
-    epsilon_decay_steps: int
-    replay_size: int
-    replay_start_size: int
-    executions: int
-    max_episode_steps: int
-    arch: str
-    room_counts: tuple[int, ...] | None
-    ladders: tuple[int, ...] | None
-    seeds: tuple[int, ...] | None
-    hidden: int = 256
-    """Units of the Q-network's hidden layer, on the convolutions of `arch`."""
-
-
-SCALES: dict[str, PolicyScale] = {
-    # The paper: 300k steps per option, epsilon decaying over 4e5 steps, 100 executions, every
-    # ladder top after every room addition, the Nature-DQN network.
-    "paper": PolicyScale(steps=300_000, epsilon_decay_steps=400_000, replay_size=100_000,
-                         replay_start_size=1_000, executions=100, max_episode_steps=100,
-                         arch="nature", room_counts=None, ladders=None, seeds=None, hidden=512),
-    # ~10 minutes on 2 shared CPU cores: 1,000 steps per option (epsilon over 1,333, the
-    # paper's 4:3 ratio), 10 executions, seeds 0 and 1, room counts 1, 4 and 7, and three
-    # ladders: room 1's left ladder (trained on from the first room), 2 -> 6 and 14 -> 22
-    # (never trained on). 54 options.
-    "demo": PolicyScale(steps=1_000, epsilon_decay_steps=1_333, replay_size=5_000,
-                        replay_start_size=250, executions=10, max_episode_steps=60,
-                        arch="small", room_counts=(1, 4, 7), ladders=(0, 5, 11), seeds=(0, 1)),
-    # Figure 3 over the `study` classifiers: 5,000 steps per option, the fewest at which the
-    # cnn option of room 1's ladders ended by its own member's firing in most executions (seed
-    # 0, one room, 60-step episodes: 0/20, 0/20, 8/20 of the three ladders at 1,000 steps;
-    # 20/20, 17/20, 20/20 at 5,000), the paper's 100-step episodes, 20 executions, the demo's ladders and room
-    # counts, every seed of the classifier experiment.
-    "study": PolicyScale(steps=5_000, epsilon_decay_steps=6_667, replay_size=10_000,
-                         replay_start_size=250, executions=20, max_episode_steps=100,
-                         arch="small", room_counts=(1, 4, 7), ladders=(0, 5, 11), seeds=None),
-}
-
-@dataclass
-class MontezumaPolicyConfig:
-    """One policy experiment (Figures 3 and 4): a scale, the classifier experiment it reads,
-    seeds, a folder. `steps`, `executions`, `room_counts`, `ladders` and `max_episode_steps`
-    override the scale (the tests use them to stay tiny)."""
-
-    classifiers: Path = Path("runs/montezuma-classifier")
-    """Run folder of `hyp montezuma-classifier` (of one option cell: its classifier cell's)."""
-    out: Path = Path("runs/montezuma-policy")
-    """Run folder (resumed if it exists)."""
-    scale: str = "demo"
-    """demo (~10 min on 2 CPU cores), study (Figure 3 over the study classifiers) or paper."""
-    seeds: tuple[Seed, ...] | None = None
-    """Classifier seeds; none given: the scale's, else every seed of the classifier experiment."""
-    methods: tuple[str, ...] | None = None
-    """Methods, a subset of cnn, standard, divdis and dbat (each with the diversity weight its
-    classifier cells were trained at)."""
-    steps: Count | None = None
-    """DQN steps per option, overriding the scale's."""
-    executions: Count | None = None
-    """Executions per option, overriding the scale's."""
-    room_counts: tuple[Count, ...] | None = None
-    """Room step counts whose classifiers become options, overriding the scale's."""
-    ladders: tuple[int, ...] | None = None
-    """Ladder tops the options start from (indices into LADDERS), overriding the scale's."""
-    max_episode_steps: Count | None = None
-    """Step limit of one execution, overriding the scale's."""
-    figure4_ladder: int | None = None
-    """The ladder Figure 4 shows (default: the first)."""
-    threads: Count = 1
-    """torch threads."""
-    force: bool = False
-    """Discard the run in the folder and start over."""
-    show_progress: bool = True
-    """Show progress bars."""
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Check every setting that needs no classifier experiment: a bad one raises a one-line
-        HypError naming it, whichever way the config was made."""
-        check(self)
-        ladders = self.scale_ladders()
-        for i in ladders:
-            if not 0 <= i < len(LADDERS):
-                raise HypError(f"unknown ladder {i} (ladders are 0-{len(LADDERS) - 1}, "
-                               f"see hypcli.envs.ladders.LADDERS)")
-        if self.figure4_ladder is not None and self.figure4_ladder not in ladders:
-            raise HypError(f"figure 4 ladder {self.figure4_ladder} is not one of this run's "
-                           f"ladders ({', '.join(map(str, ladders))})")
-        for m in self.methods or ():
-            one_of("method", m, METHODS)
-
-    def scale_ladders(self) -> tuple[int, ...]:
-        """The ladder tops the options start from: the scale's (with its override), else all."""
-        ladders = self.resolved_scale().ladders
-        return tuple(ladders) if ladders is not None else tuple(range(len(LADDERS)))
-
-    def resolved_scale(self) -> PolicyScale:
-        scale = known(SCALES, self.scale, "scale")
-        overrides = {k: getattr(self, k) for k in ("steps", "executions", "room_counts", "ladders",
-                                                   "max_episode_steps") if getattr(self, k) is not None}
-        return replace(scale, **overrides)
-
-    def dqn(self) -> DQNConfig:
-        scale = self.resolved_scale()
-        return replace(DQNConfig.preset("montezuma"), replay_size=scale.replay_size,
-                       replay_start_size=scale.replay_start_size,
-                       epsilon_decay_steps=scale.epsilon_decay_steps, hidden=scale.hidden)
 
 
 # -- the grid: an option from each ladder top per finished classifier cell -------------------
