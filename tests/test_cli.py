@@ -45,6 +45,15 @@ def test_version_and_help(monkeypatch, capsys) -> None:
         assert command in stdout
 
 
+def test_the_command_line_imports_no_torch() -> None:
+    """`hyp --help` stays quick: the CLI reads its configs from torch-free modules
+    (`hypcli.agent.config`, ...), and a command imports torch only when its stage runs."""
+    code = "import sys, hypcli.cli; print(sorted(m for m in ('torch', 'pfrl') if m in sys.modules))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
 def test_collect_and_inspect(tmp_path: Path, monkeypatch, capsys) -> None:
     out = tmp_path / "labeled.h5"
     code, stdout, stderr = hyp_in_process(monkeypatch, capsys, "collect", "minigrid", "--seeds", "0",
