@@ -35,7 +35,7 @@ RATES = {
     "classifier_member_samples_per_s_minigrid_patches": 4_040,  # minigrid with patch_lookup
     "classifier_unlabeled_factor_minigrid_patches": 1.46,
     "agent_env_steps_per_s": 180,  # 100k-step perfect and planted runs, two at a time on 2 cores
-    "agent_env_steps_per_s_tiles": 250,  # the same with dqn torso tiles: 180 x its measured 1.39x
+    "agent_env_steps_per_s_tiles": 250,  # the same with dqn torso tiles (doormultikey-redundancy)
     "agent_env_steps_per_s_no_updates": 4_800,  # the explorer alone: a flat DQN that never updates
     "montezuma_collect_states_per_s": 1_455,
     "montezuma_option_steps_per_s": 228,
@@ -55,9 +55,11 @@ done marker) of the 18 100k-step cells doormultikey-planted-k ran (perfect, plan
 5: 173-204 steps/s, median 182, two at a time beside other work; earlier perfect and planted K=3
 cells measured 152-170 and, on a quieter machine, about 240), and of doormultikey-planted's
 explorer-alone cells (a flat DQN whose replay never reaches its start size, so it never updates:
-4,700-4,900 steps/s). Agents on the tile-id torso (`dqn.torso = "tiles"`): that rate times the
-1.39x of a 20k-step perfect run measured both ways side by side (docs/benchmarks.md), until
-sweep cells measure it. Montezuma: collection and the option DQN on frame replay
+4,700-4,900 steps/s). Agents on the tile-id torso (`dqn.torso = "tiles"`): set at 180 x the
+1.39x of a 20k-step perfect run measured both ways side by side (docs/benchmarks.md), then
+measured by the 26 cells of doormultikey-redundancy that ran from start to end (perfect with 1
+and with 3 policies, defaults, two at a time beside other work): 212-299 steps/s, median 244
+(1 policy 232, 3 policies 258). Montezuma: collection and the option DQN on frame replay
 (docs/benchmarks.md)."""
 
 SAME_COST = {"minigrid-max": "minigrid"}
