@@ -79,6 +79,14 @@ def test_run_selection_scores_shares_accuracy_and_the_right_member(tmp_path: Pat
     assert right_pairs([sel]) == [True]
 
 
+def test_perfect_with_several_policies_has_nothing_to_select(tmp_path: Path):
+    """The redundancy control's options are all the true predicate: no selection row or table."""
+    run = fake_run(tmp_path, None)
+    run["method"], run["config"]["policies"] = "perfect", 2
+    run["records"]["skills"] = ["CollectRedKey/perfect", "CollectRedKey/perfect-p1"]
+    assert run_selection(run) is None
+
+
 def test_late_reward_is_the_mean_over_the_distinct_episodes_a_member_ran_in():
     skill, episode_of = np.array([0, 0, 1, 0]), np.array([0, 0, 1, 2])
     rewards = np.array([1.0, 0.0, 0.5])

@@ -120,7 +120,10 @@ def reward_separates(right: tuple[float | None, int], wrong: list[tuple[float | 
 
 def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     """The selection measures of one agent run (a `find_agent_runs` entry); None when it has
-    nothing to select or no accuracies to score by."""
+    nothing to select or no accuracies to score by. Perfect's several options per subgoal (its
+    `policies`) all end on the true predicate, so none of them is more right than another."""
+    if run["method"] == "perfect":
+        return None
     skills = list(run["records"]["skills"])
     groups: dict[str, list[int]] = {}
     for i, name in enumerate(skills):
