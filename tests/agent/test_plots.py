@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,9 @@ def test_figures_from_runs(tmp_path: Path) -> None:
     assert saved["methods"] == table
     choices = json.loads((tmp_path / "fig" / "choices.json").read_text())["runs"]
     assert [row["label"] for row in choices] == ["perfect", "perfect"]
+    shutil.copytree(tmp_path / "runs" / "perfect-s1", tmp_path / "runs" / "perfect-s1-copy")  # as --reuse copies a cell
     runs = find_agent_runs(tmp_path / "runs")
+    assert [Path(r["folder"]).name for r in runs] == ["flat-ppo-s0", "perfect-s0", "perfect-s1"]  # the copy counts once
     unfinished = tmp_path / "runs" / "flat-ppo-s0" / "run.json"
     record = json.loads(unfinished.read_text())
     unfinished.write_text(json.dumps({**record, "status": "training"}))  # as a killed run leaves it

@@ -8,6 +8,7 @@ of one subgoal, where its executions terminated, drawn on the task's grid image.
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -32,22 +33,30 @@ LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "pla
 methods whose curves coincide (an ensemble whose members all agree, cnn exact on every visited
 state) stay visible."""
 METHOD_ORDER = tuple(LINE_STYLES)
+RUN_PLACE = ("out", "force", "resume")
+"""Settings of a run that say where and how it was started, not what it computed."""
 
 
 def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     """Every finished `hyp run-agent` output under `root`: its run.json plus records and folder.
 
     A run still training (or killed) has checkpointed records too; it is left out, since its
-    final reward is not final.
+    final reward is not final. A run whose config equals an earlier one's but for its folder (a
+    `--reuse` copy that two sweeps' cells share) is the same run, and counts once.
     """
     if not Path(root).is_dir():
         raise HypError(f"{root}: no such folder")
-    runs = []
+    runs, seen = [], set()
     for meta in sorted(Path(root).rglob("run.json")):
         data = read_json(meta, "run record")
         if not isinstance(data, dict) or data.get("stage") != "run-agent" \
                 or data.get("status") != COMPLETE or not (meta.parent / "records.json").is_file():
             continue
+        config = {k: v for k, v in data.get("config", {}).items() if k not in RUN_PLACE}
+        same = json.dumps([data.get("method"), data.get("task_seed"), data.get("seed"), config], sort_keys=True)
+        if same in seen:
+            continue
+        seen.add(same)
         data["records"] = read_json(meta.parent / "records.json", "records file")
         data["folder"] = meta.parent
         with loading(meta.parent, "a complete `hyp run-agent` output"):  # the fields used below
