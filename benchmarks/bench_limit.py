@@ -12,6 +12,9 @@ of a convolution) goes past that. The steps:
                arithmetic is what its lookups leave: the tables and the linear layers
   cnn-step     a `minigrid` preset classifier step: 1 member, 32 labeled frames
   divdis-step  the same with 3 members, 32 labeled + 32 unlabeled frames and the MI term
+  linear-*     the three matrix products of the option network's 2,048-to-128 layer at batch 32
+               (forward, input gradient, weight gradient), alone: how near the limit the
+               update's largest arithmetic can run
 Times are CPU seconds of this process (the machine may be shared), medians of 5 x 20 calls
 (5 x 4 for the classifier steps).
 Run: .venv/bin/python benchmarks/bench_limit.py
@@ -130,6 +133,13 @@ def classifier_step(frames: torch.Tensor, members: int) -> Callable[[], None]:
     return step
 
 
+def linear_products() -> dict[str, Callable[[], object]]:
+    """The 2,048-to-128 layer's products at batch 32, on their own."""
+    h, weight, grad, bias = torch.randn(32, 2048), torch.randn(128, 2048), torch.randn(32, 128), torch.randn(128)
+    return {"linear-fwd": lambda: torch.addmm(bias, h, weight.t()), "linear-dx": lambda: grad @ weight,
+            "linear-dw": lambda: grad.t() @ h}
+
+
 def main() -> None:
     torch.set_num_threads(1)
     print(machine_line())
@@ -138,9 +148,10 @@ def main() -> None:
     states, renderer = doormultikey_states(64)
     frames = torch.from_numpy(renderer.render(states))
     steps = (dqn_steps(frames, None, "dqn") | dqn_steps(torch.from_numpy(renderer.tile_ids(states)), renderer.tiles, "tiles")
-             | {"cnn-step": classifier_step(frames, 1), "divdis-step": classifier_step(frames, 3)})
+             | {"cnn-step": classifier_step(frames, 1), "divdis-step": classifier_step(frames, 3)}
+             | linear_products())
     for name, fn in steps.items():
-        calls = 4 if name.endswith("-step") else 20  # a classifier step is 10-50x an update
+        calls = 4 if name.endswith("-step") else 200 if name.startswith("linear") else 20  # a classifier step is 10-50x an update
         seconds, count = cpu_seconds(fn, calls=calls), flops(fn)
         rate = count / seconds / 1e9
         print(f"{name:>12}: {seconds * 1e3:7.2f} ms, {count / 1e6:7.1f} MFLOP, {rate:5.1f} GFLOP/s, "
