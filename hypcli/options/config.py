@@ -15,7 +15,7 @@ from hypcli.provenance import NEUTRAL
 from hypcli.validation import Count, Fraction, NonNegative, Positive, Range, Seed, check, one_of
 
 TORSOS = ("frames", "tiles")
-"""What the intra-option learner's grid torso reads: rendered frames, or tile-id grids."""
+"""What a DoorMultiKey Q-network's grid torso reads: rendered frames, or tile-id grids."""
 
 
 @dataclass
@@ -81,9 +81,10 @@ class DQNConfig:
     """With `epsilon_from_reward`: the reward count that starts the decay (1: the first; 10
     measured worse on tasks 3-9)."""
     torso: str = field(default="frames", metadata={NEUTRAL: "frames"})
-    """What the intra-option learner's network reads: rendered frames, or tile-id grids
-    (`TileTorso`: the same function and gradients up to float rounding, fewer CPU-seconds a
-    step; docs/benchmarks.md). Off by default until the figures are rerun with it."""
+    """What the options' and the flat DQN's networks read in DoorMultiKey: rendered frames, or
+    tile-id grids (`TileTorso`: the same function and gradients up to float rounding, fewer
+    CPU-seconds a step; docs/benchmarks.md). Off by default until the figures are rerun with it.
+    Montezuma's options read frame stacks only."""
 
     def __post_init__(self) -> None:
         one_of("count_over", self.count_over, COUNT_OVER)

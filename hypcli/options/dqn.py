@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypcli.errors import HypError
 from hypcli.options.config import DQNConfig, check_update_intervals
 from hypcli.options.exploration import FrontierExploration, FrontierExplorer
 from hypcli.options.frames import Frames
@@ -56,13 +55,10 @@ def lazy_greedy_dqn_class() -> type:
 
 def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
     """A lazy-greedy pfrl DQN with prioritized replay and linear epsilon decay, fed compact
-    states that `frames` turns into the network's input."""
+    states that `frames` turns into the network's input (frames, or tile ids for torso "tiles")."""
     check_update_intervals(config)
-    if config.torso != "frames":
-        raise HypError(f"torso '{config.torso}' is the intra-option learner's; pfrl's DQNs "
-                       "(separate option learning, flat-dqn) read frames")
     import_pfrl()  # a clear error when the rl extra is missing
-    model = frames.q_network(n_actions, config.hidden)
+    model = frames.q_network(n_actions, config.hidden, config.torso)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
     replay = frames.replay(config.replay_size)
     explorer = epsilon_greedy(config, n_actions)
@@ -70,7 +66,7 @@ def make_dqn(config: DQNConfig, n_actions: int, frames: Frames):
         model, optimizer, replay, config.gamma, explorer,
         replay_start_size=config.replay_start_size, minibatch_size=config.batch_size,
         update_interval=config.update_interval, target_update_interval=config.target_update_interval,
-        batch_states=frames.batch_states(replay), phi=identity)
+        batch_states=frames.batch_states(replay, config.torso), phi=identity)
 
 
 class RandomAction:

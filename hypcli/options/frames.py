@@ -8,8 +8,8 @@ the Q-network and the replay for them, and turns a batch of states into frames i
 - `StackFrames` (Montezuma): a state is a handle into a ring of 84x84 frames (`FrameStore`)
   that the env pushes each new frame into; a handle stands for the 4-frame stack ending there.
 
-`TileTorso` reads no frames: `LayoutRenderer.tile_ids` gives the grid of tile ids that a
-state's frame is drawn from.
+With torso "tiles", a DoorMultiKey network reads no frames (`TileTorso`):
+`LayoutRenderer.tile_ids` gives the grid of tile ids that a state's frame is drawn from.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import numpy as np
 from torch import nn
 
 from hypcli.envs.render import LayoutRenderer
+from hypcli.errors import HypError
 from hypcli.options.networks import grid_of, q_network, stack_q_network
 from hypcli.options.pfrl_util import RenderStates
 from hypcli.options.priority_tree import prioritized_replay
@@ -33,11 +34,11 @@ class Frames(Protocol):
 
     def render(self, states: np.ndarray) -> np.ndarray: ...
 
-    def q_network(self, n_actions: int, hidden: int) -> nn.Module: ...
+    def q_network(self, n_actions: int, hidden: int, torso: str = "frames") -> nn.Module: ...
 
     def replay(self, capacity: int) -> Any: ...
 
-    def batch_states(self, replay: Any) -> Any: ...
+    def batch_states(self, replay: Any, torso: str = "frames") -> Any: ...
 
 
 class GridFrames:
@@ -51,14 +52,15 @@ class GridFrames:
     def render(self, states: np.ndarray) -> np.ndarray:
         return self.renderer.render(states)
 
-    def q_network(self, n_actions: int, hidden: int) -> nn.Module:
-        return q_network(n_actions, hidden=hidden, grid=grid_of(self.renderer))
+    def q_network(self, n_actions: int, hidden: int, torso: str = "frames") -> nn.Module:
+        tiles = self.renderer.tiles if torso == "tiles" else None
+        return q_network(n_actions, hidden=hidden, grid=grid_of(self.renderer), tiles=tiles)
 
     def replay(self, capacity: int) -> Any:
         return prioritized_replay(capacity)
 
-    def batch_states(self, replay: Any) -> RenderStates:
-        return RenderStates(self.renderer)
+    def batch_states(self, replay: Any, torso: str = "frames") -> RenderStates:
+        return RenderStates(self.renderer, tile_ids=torso == "tiles")
 
 
 class StackFrames:
@@ -79,7 +81,10 @@ class StackFrames:
     def render(self, states: np.ndarray) -> np.ndarray:
         return self.store.stacks(states)
 
-    def q_network(self, n_actions: int, hidden: int) -> nn.Module:
+    def q_network(self, n_actions: int, hidden: int, torso: str = "frames") -> nn.Module:
+        if torso != "frames":
+            raise HypError(f"torso '{torso}' reads DoorMultiKey's tile ids; Montezuma's options read "
+                           "frame stacks (torso 'frames')")
         return stack_q_network(n_actions, self.arch, hidden, self.store.stack)
 
     def replay(self, capacity: int) -> Any:
@@ -87,5 +92,5 @@ class StackFrames:
 
         return FrameReplayBuffer(capacity=capacity, store=self.store)
 
-    def batch_states(self, replay: Any) -> Any:
+    def batch_states(self, replay: Any, torso: str = "frames") -> Any:
         return replay.batch_states

@@ -154,13 +154,14 @@ _REMEMBERED_TABLES: weakref.WeakKeyDictionary[TileTorso, tuple[tuple[torch.Tenso
 
 
 def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
-              grid: tuple[int, int, int] = GRID_8X8) -> nn.Module:
-    """A Q-function for pfrl's DQN: uint8 frames in, a DiscreteActionValue out."""
+              grid: tuple[int, int, int] = GRID_8X8, tiles: np.ndarray | None = None) -> nn.Module:
+    """A Q-function for pfrl's DQN: uint8 frames in, or with `tiles` (the renderer's tile pixels)
+    tile-id grids through `TileTorso`; a DiscreteActionValue out."""
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
-    return nn.Sequential(GridTorso(in_channels, hidden, grid=grid), nn.Linear(hidden, n_actions),
-                         pfrl.q_functions.DiscreteActionValueHead())
+    torso = GridTorso(in_channels, hidden, grid=grid) if tiles is None else TileTorso(tiles, in_channels, hidden, grid=grid)
+    return nn.Sequential(torso, nn.Linear(hidden, n_actions), pfrl.q_functions.DiscreteActionValueHead())
 
 
 def stack_q_network(n_actions: int, arch: str, hidden: int, stack: int = 4, side: int = 84) -> nn.Module:

@@ -32,18 +32,22 @@ def identity(x: Any) -> Any:
 
 
 class RenderStates:
-    """pfrl `batch_states` callable: a list of compact states -> a batch of frames.
+    """pfrl `batch_states` callable: a list of compact states -> a batch of frames, or with
+    `tile_ids` the grids of tile ids they are drawn from (what `TileTorso` reads).
 
     `as_float=False` keeps frames uint8 (the network scales them); `as_float=True` hands
     float32 pixels to observation normalizers, which need floating point input.
     """
 
-    def __init__(self, renderer: LayoutRenderer, as_float: bool = False) -> None:
-        self.renderer, self.as_float = renderer, as_float
+    def __init__(self, renderer: LayoutRenderer, as_float: bool = False, tile_ids: bool = False) -> None:
+        self.renderer, self.as_float, self.tile_ids = renderer, as_float, tile_ids
 
     def __call__(self, states: Sequence[Any], device: torch.device,
                  phi: Callable[[Any], Any]) -> torch.Tensor:
-        frames = torch.from_numpy(self.renderer.render(np.stack([phi(s) for s in states])))
+        stacked = np.stack([phi(s) for s in states])
+        if self.tile_ids:
+            return torch.from_numpy(self.renderer.tile_ids(stacked)).to(device)
+        frames = torch.from_numpy(self.renderer.render(stacked))
         return (frames.float() if self.as_float else frames).to(device)
 
 

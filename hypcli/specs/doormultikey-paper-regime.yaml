@@ -4,8 +4,8 @@
 # diversity 1 and marginal 1 (the setting where members differed most), tasks 3-9, seeds 0 and
 # 1, 100k env steps per run, episode limit 640. Seeds 100-199 are never touched. The report's
 # Selection row scores every learned ensemble's choices by its members' balanced accuracy on
-# the visited states, and the single-CNN row says what produced any gap. Option agents read
-# tile ids (`dqn: {torso: tiles}`), as in doormultikey-tasks, whose perfect and flat cells
+# the visited states, and the single-CNN row says what produced any gap. Option agents and the
+# flat DQN read tile ids (`dqn: {torso: tiles}`), as in doormultikey-tasks, whose perfect and flat cells
 # these are (`hyp sweep ... --reuse runs/minigrid-tasks`).
 # Run: hyp sweep doormultikey-paper-regime   (--dry-run lists the cells and their cost)
 name: doormultikey-paper-regime
@@ -68,13 +68,22 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {torso: tiles}
-  - name: flat                # the flat baselines
+  - name: flat                # the flat baselines: DQN over primitive actions, on tile ids too
     type: run-agent
-    over: [seed, method, task]
-    axes: {method: [flat-dqn, flat-ppo]}
-    key: "{method}-t{task}-s{seed}"
+    over: [seed, task]
+    key: "flat-dqn-t{task}-s{seed}"
     params:
-      method: "{method}"
+      method: flat-dqn
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {torso: tiles}
+  - name: flat-ppo            # and PPO over primitive actions (it has no DQN)
+    type: run-agent
+    over: [seed, task]
+    key: "flat-ppo-t{task}-s{seed}"
+    params:
+      method: flat-ppo
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
@@ -104,7 +113,7 @@ stages:
   - name: figures             # Figure 5, Figure 6 for the door and its selection panel
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: agent, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: flat-ppo, as: folder}, {ref: agent, as: folder}]
       subgoal: OpenRedDoor
   - name: report
     type: report

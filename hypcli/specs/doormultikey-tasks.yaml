@@ -1,8 +1,8 @@
 # Figure 5 over the paper's test tasks 3-9: all six methods, 2 seeds, every task, at the budget
 # of the perfect-termination target (100k env steps per run, every method, episode limit 640).
 # Classifiers use the `minigrid-cells` preset, the one that transfers (docs/decisions.md).
-# Option agents read tile ids (`dqn: {torso: tiles}`): the same network up to float rounding
-# at about 1.4x fewer CPU-seconds (docs/decisions.md); pfrl's flat DQN reads frames.
+# Option agents and the flat DQN read tile ids (`dqn: {torso: tiles}`): the same network up
+# to float rounding at about 1.4x fewer CPU-seconds (docs/decisions.md).
 # Seeds 100-199 are never touched here.
 # Run: make figure5   (or hyp sweep doormultikey-tasks; --dry-run lists the cells and their cost)
 # A killed or stopped sweep started again skips every finished cell and
@@ -66,13 +66,22 @@ stages:
       task_seed: "{task}"
       steps: "{steps}"
       dqn: {torso: tiles}
-  - name: flat                # the flat baselines
+  - name: flat                # the flat baselines: DQN over primitive actions, on tile ids too
     type: run-agent
-    over: [seed, method, task]
-    axes: {method: [flat-dqn, flat-ppo]}
-    key: "{method}-t{task}-s{seed}"
+    over: [seed, task]
+    key: "flat-dqn-t{task}-s{seed}"
     params:
-      method: "{method}"
+      method: flat-dqn
+      seed: "{seed}"
+      task_seed: "{task}"
+      steps: "{steps}"
+      dqn: {torso: tiles}
+  - name: flat-ppo            # and PPO over primitive actions (it has no DQN)
+    type: run-agent
+    over: [seed, task]
+    key: "flat-ppo-t{task}-s{seed}"
+    params:
+      method: flat-ppo
       seed: "{seed}"
       task_seed: "{task}"
       steps: "{steps}"
@@ -91,12 +100,12 @@ stages:
   - name: figures             # Figure 5, and Figure 6 for the door
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: agent, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: flat-ppo, as: folder}, {ref: agent, as: folder}]
       subgoal: OpenRedDoor
   - name: figures-goal        # Figure 6 for the goal
     type: plot-minigrid
     params:
-      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: agent, as: folder}]
+      runs: [{ref: perfect, as: folder}, {ref: flat, as: folder}, {ref: flat-ppo, as: folder}, {ref: agent, as: folder}]
       subgoal: GoToGoal
   - name: report
     type: report

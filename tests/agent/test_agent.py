@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -143,9 +144,10 @@ def test_most_chosen_logged_correctly() -> None:
     assert summary["per_subgoal"]["A"] == {"most": "A/m1", "least": "A/m2"}
 
 
-@pytest.mark.parametrize("method", ["flat-dqn", "flat-ppo"])
-def test_flat_baselines(tmp_path: Path, method: str) -> None:
-    out = run_agent(tiny(method, tmp_path / method, steps=300), show_progress=False)
+@pytest.mark.parametrize("method, torso", [("flat-dqn", "frames"), ("flat-dqn", "tiles"), ("flat-ppo", "frames")])
+def test_flat_baselines(tmp_path: Path, method: str, torso: str) -> None:
+    config = tiny(method, tmp_path / method, steps=300)
+    out = run_agent(replace(config, dqn=replace(config.dqn, torso=torso)), show_progress=False)
     records = json.loads((out / "records.json").read_text())
     assert records["skills"][:3] == ["left", "right", "forward"] and sum(records["choices"]) == 300
     assert len(np.load(out / "terminations.npz")["skill"]) == 0

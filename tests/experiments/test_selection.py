@@ -272,8 +272,8 @@ def test_a_member_tied_for_the_most_choices_is_not_right_and_the_tie_is_named(tm
 
 
 def test_the_unrun_figure5_specs_put_option_agents_on_the_tile_torso_and_share_their_baselines(tmp_path: Path):
-    """doormultikey-tasks, -paper-regime and -redundancy run every option agent on the tile-id
-    torso and pfrl's flat DQN on frames; the paper regime's perfect and flat cells and the
+    """doormultikey-tasks, -paper-regime and -redundancy run every option agent and the flat DQN
+    on the tile-id torso (flat-ppo has no DQN); the paper regime's perfect and flat cells and the
     redundancy control's one-policy cells are doormultikey-tasks cells, config for config, so
     `--reuse` copies them."""
     from hypcli.experiments.sweep.plan import plan
@@ -288,7 +288,7 @@ def test_the_unrun_figure5_specs_put_option_agents_on_the_tile_torso_and_share_t
     specs = {name: agents(name) for name in ("doormultikey-tasks", "doormultikey-paper-regime", "doormultikey-redundancy")}
     for cells in specs.values():
         for cell in cells:
-            assert cell.config["dqn"]["torso"] == ("frames" if cell.config["method"].startswith("flat") else "tiles")
+            assert cell.config["dqn"]["torso"] == ("frames" if cell.config["method"] == "flat-ppo" else "tiles")
     tasks = {location_free(c) for c in specs["doormultikey-tasks"] if not c.deps}
     baselines = [c for c in specs["doormultikey-paper-regime"] if not c.deps]
     assert len(baselines) == 42 and all(location_free(c) in tasks for c in baselines)

@@ -11,7 +11,7 @@ from hypcli.envs.layout import DOOR_CLOSED, DOOR_LOCKED, DOOR_OPEN
 from hypcli.errors import HypError
 from hypcli.options import DQNConfig
 from hypcli.options.dqn import make_dqn
-from hypcli.options.frames import GridFrames
+from hypcli.options.frames import GridFrames, StackFrames
 from hypcli.options.learning import IntraOptionDQN
 from hypcli.options.networks import GridTorso, TileTorso, grid_of
 
@@ -91,10 +91,26 @@ def test_an_unknown_torso_is_refused() -> None:
         DQNConfig(torso="pixels")
 
 
-def test_pfrls_dqns_refuse_the_tile_torso_rather_than_ignore_it() -> None:
+def test_pfrls_dqn_on_tiles_has_the_frame_dqns_q_values() -> None:
+    """flat-dqn and separately learned options read tile ids through the same pfrl DQN: its
+    network and its `batch_states` both follow the torso."""
     env = DoorMultiKeyEnv(task_seed=3)
-    with pytest.raises(HypError, match="torso 'tiles' is the intra-option learner's"):
-        make_dqn(DQNConfig(torso="tiles"), 7, GridFrames(env.renderer))
+    states = list(varied_states(env, 16))
+    torch.manual_seed(0)
+    by_frames = make_dqn(DQNConfig(), 7, GridFrames(env.renderer))
+    by_tiles = make_dqn(DQNConfig(torso="tiles"), 7, GridFrames(env.renderer))
+    by_tiles.model.load_state_dict(by_frames.model.state_dict())
+    tile_batch = by_tiles.batch_states(states, "cpu", by_tiles.phi)
+    assert tile_batch.shape == (16, *env.renderer.base_ids.shape)
+    with torch.no_grad():
+        torch.testing.assert_close(by_tiles.model(tile_batch).q_values,
+                                   by_frames.model(by_frames.batch_states(states, "cpu", by_frames.phi)).q_values,
+                                   rtol=1e-5, atol=1e-5)
+
+
+def test_montezumas_options_refuse_the_tile_torso_rather_than_ignore_it() -> None:
+    with pytest.raises(HypError, match="Montezuma's options read frame stacks"):
+        make_dqn(DQNConfig(torso="tiles"), 18, StackFrames(100, "small"))
 
 
 def test_remembered_tables_follow_every_change_of_the_weights() -> None:

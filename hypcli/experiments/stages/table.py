@@ -59,7 +59,9 @@ explorer-alone cells (a flat DQN whose replay never reaches its start size, so i
 1.39x of a 20k-step perfect run measured both ways side by side (docs/benchmarks.md), then
 measured by the 26 cells of doormultikey-redundancy that ran from start to end (perfect with 1
 and with 3 policies, defaults, two at a time beside other work): 212-299 steps/s, median 244
-(1 policy 232, 3 policies 258). Montezuma: collection and the option DQN on frame replay
+(1 policy 232, 3 policies 258). The flat DQN on tiles is priced at the same rate: `hyp run-agent
+--method flat-dqn --task-seed 4 --steps 20000` took 48.9 CPU-s on tiles against 71.2 on frames
+(1.46x), both at once beside a sweep. Montezuma: collection and the option DQN on frame replay
 (docs/benchmarks.md)."""
 
 SAME_COST = {"minigrid-max": "minigrid"}
