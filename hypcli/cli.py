@@ -536,6 +536,9 @@ def sweep_cmd(
     reuse: Annotated[Optional[list[Path]], typer.Option(
         help="Another sweep's runs folder: a cell without inputs that it finished with the same "
              "config is copied from there, not run (repeat for several).")] = None,
+    stage: Annotated[Optional[list[str]], typer.Option(
+        help="Run only this stage's cells and the cells they read from (repeat for several); the "
+             "rest wait, untouched, for a later sweep of the same spec.")] = None,
 ) -> None:
     """Run an experiment spec: every cell a Ray task, finished cells skipped, failures reported."""
     import os
@@ -543,9 +546,9 @@ def sweep_cmd(
     import yaml
     from rich.table import Table
 
-    from hypcli.experiments.sweep.driver import rate_assumptions, run_sweep
+    from hypcli.experiments.sweep.driver import LEFT_OUT, rate_assumptions, run_sweep
     from hypcli.experiments.sweep.execute import is_done
-    from hypcli.experiments.sweep.plan import plan
+    from hypcli.experiments.sweep.plan import needed, plan
     from hypcli.experiments.sweep.reuse import finished_cells, match
     from hypcli.experiments.sweep.spec import load_spec
     from hypcli.progress import format_seconds
@@ -562,8 +565,13 @@ def sweep_cmd(
         check_output(parsed.runs, folder=True)
     if dry_run:
         cells = plan(parsed)
+        of = ""
+        if stage:
+            wanted = needed(cells, stage)
+            of = f" of its {len(cells)} (--stage)"
+            cells = [c for c in cells if c.index in wanted]
         finished = finished_cells(list(reuse or []), parsed.runs)
-        table = Table(title=f"{parsed.name}: {len(cells)} cells in {parsed.runs}")
+        table = Table(title=f"{parsed.name}: {len(cells)} cells{of} in {parsed.runs}")
         for col in ("cell", "stage type", "state", "est. CPU-h"):
             table.add_column(col, justify="right" if col == "est. CPU-h" else "left")
         states = {c.index: "done" if is_done(c, parsed.runs) else
@@ -584,12 +592,13 @@ def sweep_cmd(
                   soft_wrap=True)
         return
     outcome = run_sweep(parsed, address=address, num_cpus=num_cpus, show_progress=not quiet,
-                        reuse=reuse)
+                        reuse=reuse, stages=stage)
     counts = {s: sum(v == s for v in outcome.status.values()) for s in
-              ("done", "skipped", "failed", "blocked")}
+              ("done", "skipped", "failed", "blocked", LEFT_OUT)}
     copied = f" ({len(outcome.reused)} copied from --reuse)" if outcome.reused else ""
+    left = f", {counts[LEFT_OUT]} left out (--stage)" if counts[LEFT_OUT] else ""
     out.print(f"{parsed.name}: {counts['done']} cells run, {counts['skipped']} done before{copied}, "
-              f"{counts['failed']} failed, {counts['blocked']} blocked; wall "
+              f"{counts['failed']} failed, {counts['blocked']} blocked{left}; wall "
               f"{format_seconds(outcome.wall_seconds)}, Ray start-up {outcome.ray_start_seconds:.1f} s")
     for cell in outcome.failed:
         err.print(f"[bold red]{outcome.status[cell.index]}:[/] {cell.id}: "

@@ -167,6 +167,27 @@ def test_a_cell_another_folder_finished_is_copied_not_run(local_ray, tmp_path) -
     assert sorted(other.status.values()) == ["done"] * 2 and not other.reused
 
 
+def test_stage_runs_its_cells_and_their_inputs_and_leaves_the_rest(local_ray, tmp_path, monkeypatch,
+                                                                    capsys) -> None:
+    """--stage: the named stage's cells and what they read run; the others stay unrun, and a
+    later sweep of the whole spec finds the finished ones current."""
+    from cli_in_process import hyp
+
+    from hypcli.experiments.sweep.plan import needed
+
+    spec = load_spec(str(_spec_file(tmp_path, tmp_path / "runs")))
+    cells = plan(spec)
+    assert sorted(cells[i].id for i in needed(cells, ["cls"])) == ["cls/cnn-s0", "cls/cnn-s1", "data/s0", "data/s1"]
+    outcome = run_sweep(spec, show_progress=False, stages=["data"])
+    assert {c.id: outcome.status[c.index] for c in cells} == {
+        "data/s0": "done", "data/s1": "done", "cls/cnn-s0": "left out", "cls/cnn-s1": "left out"}
+    assert not (tmp_path / "runs" / "cls").exists()
+    code, text, _ = hyp(monkeypatch, capsys, "sweep", str(tmp_path / "spec.yaml"), "--dry-run")
+    assert code == 0 and text.count("done") == 2 and text.count("to run") == 3  # two rows and the total
+    code, _, err = hyp(monkeypatch, capsys, "sweep", str(tmp_path / "spec.yaml"), "--stage", "train", "--dry-run")
+    assert code == 2 and err.count("\n") == 1 and "--stage train: the spec has no such stage (its stages: data, cls)" in err
+
+
 def test_reuse_takes_no_cell_with_inputs_and_names_a_folder_without_sweeps(tmp_path, monkeypatch,
                                                                            capsys) -> None:
     from cli_in_process import hyp

@@ -16,7 +16,7 @@ from hypcli.errors import HypError
 from hypcli.experiments.stages.table import RATES
 from hypcli.experiments.sweep.execute import cell_job, execute_cell, is_done, now
 from hypcli.experiments.sweep.live import LiveView
-from hypcli.experiments.sweep.plan import Cell, plan
+from hypcli.experiments.sweep.plan import Cell, needed, plan
 from hypcli.experiments.sweep.reuse import adopt, finished_cells, match
 from hypcli.experiments.sweep.spec import MARKERS, Spec
 from hypcli.provenance import provenance
@@ -24,8 +24,8 @@ from hypcli.provenance import provenance
 
 @dataclass
 class Outcome:
-    """What a sweep did to each cell: status (done, skipped, failed, blocked), time, error, and
-    how often it was started (2: retried)."""
+    """What a sweep did to each cell: status (done, skipped, failed, blocked, or left out by
+    `stages`), time, error, and how often it was started (2: retried)."""
 
     cells: list[Cell]
     status: dict[int, str]
@@ -57,17 +57,20 @@ def machine() -> dict[str, Any]:
 
 def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = None,
               show_progress: bool = True, on_settled: Any = None,
-              reuse: list[Path] | None = None) -> Outcome:
+              reuse: list[Path] | None = None, stages: list[str] | None = None) -> Outcome:
     """Run every unfinished cell of `spec` on Ray (a local instance unless `address`).
 
     A cell that a runs folder in `reuse` finished with the same config is copied from there
-    (`hypcli.experiments.sweep.reuse`). `on_settled(cell, status)` is called as each cell
-    ends. Ray is started here and stopped at the end unless it was already running in this
-    process.
+    (`hypcli.experiments.sweep.reuse`). With `stages`, only the cells of those stages and the
+    cells they read from run; the others are left out, untouched, for a later sweep of the
+    same spec (their digests do not depend on what ran first). `on_settled(cell, status)` is
+    called as each cell ends. Ray is started here and stopped at the end unless it was already
+    running in this process.
     """
     import ray
 
     cells = plan(spec)
+    wanted = needed(cells, stages) if stages else None
     runs = spec.runs
     finished = finished_cells(list(reuse or []), runs)
     runs.mkdir(parents=True, exist_ok=True)
@@ -87,10 +90,14 @@ def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = Non
                            f"{_error_line(exc)}") from None
     ray_start = time.perf_counter() - begin
     try:
-        return _drive(spec, cells, show_progress, on_settled, ray_start, begin, finished)
+        return _drive(spec, cells, show_progress, on_settled, ray_start, begin, finished, wanted)
     finally:
         if started_here:
             ray.shutdown()
+
+
+LEFT_OUT = "left out"
+"""The status of a cell that `--stage` did not ask for."""
 
 
 def _tracker_class() -> Any:
@@ -113,7 +120,8 @@ def _tracker_class() -> Any:
 
 
 def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
-           ray_start: float, begin: float, finished: list[dict[str, Any]]) -> Outcome:
+           ray_start: float, begin: float, finished: list[dict[str, Any]],
+           wanted: set[int] | None) -> Outcome:
     import ray
 
     runs = spec.runs
@@ -126,6 +134,9 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     waiting: list[Cell] = []
     reused: dict[int, str] = {}
     for cell in cells:
+        if wanted is not None and cell.index not in wanted:
+            status[cell.index] = LEFT_OUT
+            continue
         done = is_done(cell, runs)
         found = None if done else match(cell, runs, finished)
         if found is not None:

@@ -133,3 +133,20 @@ def plan(spec: Spec) -> list[Cell]:
                            f"use every axis in 'key'")
         cells.extend(stage_cells)
     return cells
+
+
+def needed(cells: list[Cell], stages: list[str]) -> set[int]:
+    """The indices of the cells of `stages` and of every cell they read from, directly or not:
+    what `hyp sweep --stage` runs."""
+    known = list(dict.fromkeys(c.stage.name for c in cells))
+    for name in stages:
+        if name not in known:
+            raise HypError(f"--stage {name}: the spec has no such stage (its stages: {', '.join(known)})")
+    wanted: set[int] = set()
+    todo = [c.index for c in cells if c.stage.name in stages]
+    while todo:
+        index = todo.pop()
+        if index not in wanted:
+            wanted.add(index)
+            todo.extend(cells[index].deps)
+    return wanted
