@@ -4,8 +4,9 @@ The lever the agent target left open (docs/benchmarks.md): N seeds of a cell run
 and make their intra-option DQN updates in one pass. Each seed keeps its own networks and
 batch; batching stacks them on a leading seed axis, so the linear layers are `bmm`s and the
 tile-id torso finds the distinct neighbourhoods of all seeds in one `unique`. This measures the
-best case for it: parameters stored stacked (no stacking or unstacking per update) and one fused
-Adam over all seeds' parameters, against today's N updates one after another.
+best case for it: parameters stored stacked (no stacking or unstacking per update; the linear
+weights transposed, so that `bmm` copies none) and one fused Adam over all seeds' parameters,
+against today's N updates one after another.
 
 An update is `bench_limit.py`'s tiles-update (15 options x 7 actions, the tile-id torso, batch
 32: online forward, target forward without autograd, Huber loss, backward, fused Adam), each
@@ -33,10 +34,18 @@ PARAMETERS = ("torso.conv.weight", "torso.conv.bias", "torso.net.1.weight", "tor
               "torso.net.4.weight", "torso.net.4.bias", "heads.weight", "heads.bias")
 
 
+LINEAR_WEIGHTS = ("torso.net.4.weight", "heads.weight")
+"""Stored transposed, (in, out), so that `bmm` reads them without a copy."""
+
+
 def stacked_parameters(models: list) -> dict[str, torch.Tensor]:
-    """The seeds' parameters, each stacked on a new leading axis, as leaf tensors."""
-    return {name: torch.stack([dict(m.named_parameters())[name].detach() for m in models]).requires_grad_()
-            for name in PARAMETERS}
+    """The seeds' parameters, each stacked on a new leading axis, as leaf tensors; the linear
+    layers' weights transposed."""
+    def stacked(name: str) -> torch.Tensor:
+        weights = torch.stack([dict(m.named_parameters())[name].detach() for m in models])
+        return weights.transpose(1, 2).contiguous() if name in LINEAR_WEIGHTS else weights
+
+    return {name: stacked(name).requires_grad_() for name in PARAMETERS}
 
 
 def stacked_q(torso, p: dict[str, torch.Tensor], ids: torch.Tensor, n_options: int, n_actions: int) -> torch.Tensor:
@@ -61,8 +70,8 @@ def stacked_q(torso, p: dict[str, torch.Tensor], ids: torch.Tensor, n_options: i
     h = F.relu(p["torso.net.1.bias"].index_select(0, seed_of)
                + table.index_select(0, rows).view(len(codes), 9, -1).sum(1))
     h = h.index_select(0, inverse.flatten()).view(n, b, cells * cells, -1).transpose(2, 3).flatten(2)
-    features = F.relu(torch.baddbmm(p["torso.net.4.bias"][:, None], h, p["torso.net.4.weight"].transpose(1, 2)))
-    q = torch.baddbmm(p["heads.bias"][:, None], features, p["heads.weight"].transpose(1, 2))
+    features = F.relu(torch.baddbmm(p["torso.net.4.bias"][:, None], h, p["torso.net.4.weight"]))
+    q = torch.baddbmm(p["heads.bias"][:, None], features, p["heads.weight"])
     return q.view(n, b, n_options, n_actions)
 
 
