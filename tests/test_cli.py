@@ -46,9 +46,9 @@ def test_version_and_help(monkeypatch, capsys) -> None:
 
 
 def test_the_command_line_imports_no_torch() -> None:
-    """`hyp --help` stays quick: the CLI reads its configs from torch-free modules
-    (`hypcli.agent.config`, ...), and a command imports torch only when its stage runs."""
-    code = "import sys, hypcli.cli; print(sorted(m for m in ('torch', 'pfrl') if m in sys.modules))"
+    """`hyp --help` stays quick: the CLI reads its configs from modules free of torch and
+    minigrid (`hypcli.agent.config`, ...), and a command imports them only when its stage runs."""
+    code = "import sys, hypcli.cli; print(sorted(m for m in ('torch', 'pfrl', 'minigrid') if m in sys.modules))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"

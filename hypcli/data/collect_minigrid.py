@@ -13,10 +13,9 @@ from typing import Annotated
 import numpy as np
 
 from hypcli.data.schema import write_dataset
-from hypcli.envs import DOORMULTIKEY_ID
+from hypcli import DOORMULTIKEY_ID
 from hypcli.envs.layout import DOOR_LOCKED, DOOR_OPEN, KEY_COLORS, STATE_SIZE, Layout, make_layout
 from hypcli.envs.predicates import MINIGRID_SUBGOALS, predicate_table
-from hypcli.envs.render import LayoutRenderer
 from hypcli.progress import progress_bar
 from hypcli.validation import Count, Natural, Range, Seed, check
 
@@ -108,6 +107,8 @@ def random_states(layout: Layout, count: int, rng: np.random.Generator) -> np.nd
 
 def collect_minigrid(config: MiniGridCollectConfig, show_progress: bool = True) -> Path:
     """Collect, label, render and write one DoorMultiKey dataset; returns its path."""
+    from hypcli.envs.render import LayoutRenderer  # minigrid's tiles: not for the CLI's import
+
     if not config.seeds:
         raise ValueError("at least one seed is needed")
     per_seed = []

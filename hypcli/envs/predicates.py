@@ -6,10 +6,14 @@ to a live env (`env_predicates`).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from hypcli.envs.doormultikey import DoorMultiKeyEnv
 from hypcli.envs.layout import DOOR_OPEN, KEY_COLORS, Layout
+
+if TYPE_CHECKING:
+    from hypcli.envs.doormultikey import DoorMultiKeyEnv
 
 MINIGRID_SUBGOALS = ("CollectBlueKey", "CollectGreenKey", "CollectRedKey", "OpenRedDoor", "GoToGoal")
 
