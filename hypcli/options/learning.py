@@ -36,7 +36,7 @@ from hypcli.options.config import LEARNING, DQNConfig, check_update_intervals
 from hypcli.options.dqn import (act_exploring, epsilon_greedy, make_dqn, random_branch,
                                 reward_explorer)
 from hypcli.options.frames import Frames, GridFrames
-from hypcli.options.networks import GridTorso, TileTorso, grid_of
+from hypcli.options.networks import grid_of, grid_torso
 from hypcli.options.priority_tree import prioritized_replay
 
 
@@ -94,7 +94,7 @@ class MultiHeadQ(nn.Module):
                  tiles: np.ndarray | None = None) -> None:
         super().__init__()
         self.n_options, self.n_actions = n_options, n_actions
-        self.torso = GridTorso(3, hidden, grid=grid) if tiles is None else TileTorso(tiles, 3, hidden, grid=grid)
+        self.torso = grid_torso(3, hidden, grid, tiles)
         self.heads = nn.Linear(hidden, n_options * n_actions)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:

@@ -132,6 +132,14 @@ class TileTorso(GridTorso):
         return F.relu(linear(h.view(len(ids), -1, h.shape[-1]).transpose(1, 2).flatten(1)))
 
 
+def grid_torso(in_channels: int, hidden: int, grid: tuple[int, int, int],
+               tiles: np.ndarray | None = None) -> GridTorso:
+    """The frame torso, or with `tiles` (the renderer's tile pixels) the same on tile-id grids."""
+    if tiles is None:
+        return GridTorso(in_channels, hidden, grid=grid)
+    return TileTorso(tiles, in_channels, hidden, grid=grid)
+
+
 @functools.lru_cache
 def digit_weights(base: int) -> tuple[torch.Tensor, torch.Tensor]:
     """What a neighbourhood's nine ids are coded and decoded with: the powers of `base` that make
@@ -160,8 +168,8 @@ def q_network(n_actions: int, in_channels: int = 3, hidden: int = 128,
     from hypcli.options.pfrl_util import import_pfrl
 
     pfrl = import_pfrl()
-    torso = GridTorso(in_channels, hidden, grid=grid) if tiles is None else TileTorso(tiles, in_channels, hidden, grid=grid)
-    return nn.Sequential(torso, nn.Linear(hidden, n_actions), pfrl.q_functions.DiscreteActionValueHead())
+    return nn.Sequential(grid_torso(in_channels, hidden, grid, tiles), nn.Linear(hidden, n_actions),
+                         pfrl.q_functions.DiscreteActionValueHead())
 
 
 def stack_q_network(n_actions: int, arch: str, hidden: int, stack: int = 4, side: int = 84) -> nn.Module:
