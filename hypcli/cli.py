@@ -546,9 +546,9 @@ def sweep_cmd(
     import yaml
     from rich.table import Table
 
-    from hypcli.experiments.sweep.driver import LEFT_OUT, rate_assumptions, run_sweep
+    from hypcli.experiments.sweep.driver import rate_assumptions, run_sweep
     from hypcli.experiments.sweep.execute import is_done
-    from hypcli.experiments.sweep.plan import needed, plan
+    from hypcli.experiments.sweep.plan import LEFT_OUT, needed, plan
     from hypcli.experiments.sweep.reuse import finished_cells, match
     from hypcli.experiments.sweep.spec import load_spec
     from hypcli.progress import format_seconds

@@ -20,6 +20,7 @@ ray = pytest.importorskip("ray")
 
 from hypcli.experiments.sweep.driver import run_sweep  # noqa: E402
 from hypcli.experiments.sweep.execute import marker  # noqa: E402
+from hypcli.experiments.sweep.live import LiveView  # noqa: E402
 from hypcli.experiments.sweep.plan import plan  # noqa: E402
 from hypcli.experiments.sweep.spec import load_spec, parse_spec  # noqa: E402
 from hypcli.provenance import jsonable  # noqa: E402
@@ -182,6 +183,8 @@ def test_stage_runs_its_cells_and_their_inputs_and_leaves_the_rest(local_ray, tm
     assert {c.id: outcome.status[c.index] for c in cells} == {
         "data/s0": "done", "data/s1": "done", "cls/cnn-s0": "left out", "cls/cnn-s1": "left out"}
     assert not (tmp_path / "runs" / "cls").exists()
+    view = LiveView(outcome.cells, outcome.status, outcome.seconds, enabled=False).render()
+    assert list(view.columns[0].cells) == ["data"] and "2 cells left out (--stage)" in view.caption
     code, text, _ = hyp(monkeypatch, capsys, "sweep", str(tmp_path / "spec.yaml"), "--dry-run")
     assert code == 0 and text.count("done") == 2 and text.count("to run") == 3  # two rows and the total
     code, _, err = hyp(monkeypatch, capsys, "sweep", str(tmp_path / "spec.yaml"), "--stage", "train", "--dry-run")

@@ -16,7 +16,7 @@ from hypcli.errors import HypError
 from hypcli.experiments.stages.table import RATES
 from hypcli.experiments.sweep.execute import cell_job, execute_cell, is_done, now
 from hypcli.experiments.sweep.live import LiveView
-from hypcli.experiments.sweep.plan import Cell, needed, plan
+from hypcli.experiments.sweep.plan import LEFT_OUT, Cell, needed, plan
 from hypcli.experiments.sweep.reuse import adopt, finished_cells, match
 from hypcli.experiments.sweep.spec import MARKERS, Spec
 from hypcli.provenance import provenance
@@ -94,10 +94,6 @@ def run_sweep(spec: Spec, address: str | None = None, num_cpus: int | None = Non
     finally:
         if started_here:
             ray.shutdown()
-
-
-LEFT_OUT = "left out"
-"""The status of a cell that `--stage` did not ask for."""
 
 
 def _tracker_class() -> Any:

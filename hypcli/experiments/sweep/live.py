@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from hypcli.experiments.sweep.plan import Cell
+from hypcli.experiments.sweep.plan import LEFT_OUT, Cell
 from hypcli.progress import console, format_seconds
 
 
@@ -61,13 +61,17 @@ class LiveView:
         table = Table(title="hyp sweep", title_justify="left")
         for col in ("stage", "cells", "done", "skipped", "running", "queued", "failed"):
             table.add_column(col, justify="right" if col != "stage" else "left")
+        left_out = sum(self.status.get(c.index) == LEFT_OUT for c in self.cells)
         for name in dict.fromkeys(c.stage.name for c in self.cells):
-            group = [c for c in self.cells if c.stage.name == name]
+            group = [c for c in self.cells if c.stage.name == name and self.status.get(c.index) != LEFT_OUT]
+            if not group:  # a stage --stage did not ask for
+                continue
             st = [self.status.get(c.index) for c in group]
             running = sum(s == "queued" and c.id in self.started for s, c in zip(st, group))
             table.add_row(name, str(len(group)), str(st.count("done")), str(st.count("skipped")),
                           str(running), str(st.count("queued") - running),
                           str(st.count("failed") + st.count("blocked")))
         elapsed = time.time() - self.begin
-        table.caption = f"elapsed {format_seconds(elapsed)}, about {format_seconds(self.eta())} left"
+        table.caption = (f"elapsed {format_seconds(elapsed)}, about {format_seconds(self.eta())} left"
+                         + (f"; {left_out} cells left out (--stage)" if left_out else ""))
         return table

@@ -135,6 +135,10 @@ def plan(spec: Spec) -> list[Cell]:
     return cells
 
 
+LEFT_OUT = "left out"
+"""The status of a cell that `--stage` did not ask for."""
+
+
 def needed(cells: list[Cell], stages: list[str]) -> set[int]:
     """The indices of the cells of `stages` and of every cell they read from, directly or not:
     what `hyp sweep --stage` runs."""
