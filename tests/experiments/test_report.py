@@ -152,11 +152,12 @@ def test_missing_methods_are_not_run(tmp_path: Path) -> None:
     assert verdicts["Figure 2, one room"] == "not run"
 
 
-def _sweep_record(runs: Path, statuses: dict[str, str]) -> None:
+def _sweep_record(runs: Path, statuses: dict[str, str], finished: str | None = None) -> None:
     """A sweep's record as `hyp sweep` writes it while its cells run (not finished yet)."""
     cells = [{"id": cid, "type": "report" if cid == "report" else "collect-minigrid", "status": st,
               "error": None} for cid, st in statuses.items()]
-    record = {"spec": "tiny", "source": "tiny.yaml", "vars": {}, "cells": cells, "finished": None,
+    record = {"spec": "tiny", "source": "tiny.yaml", "vars": {}, "cells": cells, "finished": finished,
+              "left_out": sum(st == "left out" for st in statuses.values()),
               "estimated_cpu_hours": 0.1, "cpu_seconds": 60.0, "wall_seconds": 60.0,
               "started": "2026-12-16T00:00:00+00:00", "provenance": {"git_commit": "abc"},
               "machine": {"host": "h", "platform": "p", "cpus": 2}, "ray": {}}
@@ -170,6 +171,8 @@ def test_a_report_cell_counts_its_sweep_finished_once_every_other_cell_is(tmp_pa
     assert "finished; 1 of 1 cells done (reports aside)" in write_report(runs, tmp_path / "a").read_text()
     _sweep_record(runs, {"data": "running", "report": "to run"})
     assert "unfinished (killed or running); 0 of 1" in write_report(runs, tmp_path / "b").read_text()
+    _sweep_record(runs, {"data": "done", "more": "left out", "report": "left out"}, finished="2026-12-16T01:00:00+00:00")
+    assert "run in part, 2 cells left out (--stage); 1 of 2 cells done" in write_report(runs, tmp_path / "c").read_text()
 
 
 def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> None:

@@ -111,12 +111,13 @@ def sweep_provenance(sweeps: list[dict[str, Any]]) -> list[dict[str, Any]]:
         m, ray_info = record["machine"], record.get("ray", {})
         work = [c for c in record["cells"] if c.get("type") != "report"]  # a report cell may be this one
         done = sum(c["status"] in ("done", "skipped") for c in work)
+        left_out = record.get("left_out", 0)  # cells a `hyp sweep --stage` did not run
         failed = [c for c in record["cells"] if c["status"] in ("failed", "blocked")]
         out.append({
             "spec": record["spec"], "source": record["source"], "vars": record.get("vars", {}),
             "spec_copy": Path(record["_path"]).with_suffix(".yaml").name,
-            "finished": bool(record.get("finished")) or (done == len(work) and not failed),
-            "cells": len(work), "done": done,
+            "finished": (bool(record.get("finished")) and not left_out) or (done == len(work) and not failed),
+            "cells": len(work), "done": done, "left_out": left_out,
             "failed": [{"status": c["status"], "id": c["id"], "error": c["error"]} for c in failed],
             "estimated_cpu_hours": record["estimated_cpu_hours"],
             "cpu_hours": record["cpu_seconds"] / 3600, "wall_minutes": record["wall_seconds"] / 60,
@@ -225,7 +226,9 @@ def _table(head: list[str], body: list[list[str]], align: list[str] | None = Non
 def _header(data: dict[str, Any]) -> list[str]:
     lines = [f"- runs: `{data['runs']}`"]
     for s in data["sweeps"]:
-        state = "finished" if s["finished"] else "unfinished (killed or running)"
+        state = ("finished" if s["finished"] else
+                 f"run in part, {s['left_out']} cells left out (--stage)" if s.get("left_out") else
+                 "unfinished (killed or running)")
         lines.append(
             f"- spec [`{s['spec']}`](specs/{s['spec_copy']}) ({s['source']}), vars "
             f"`{json.dumps(s['vars'], sort_keys=True)}`: {state}; {s['done']} of {s['cells']} "

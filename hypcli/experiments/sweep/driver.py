@@ -227,6 +227,7 @@ class _SweepRecord:
                  "error": errors.get(c.index), "attempts": self.attempts.get(c.id),
                  "folder": str(c.folder)} for c in self.cells]
         write_json(self.path, {**self.head, "finished": now() if finished else None,
+                               "left_out": sum(status.get(c.index) == LEFT_OUT for c in self.cells),
                                "wall_seconds": round(time.perf_counter() - self.begin, 1),
                                "cpu_seconds": round(sum(seconds.values()), 1), "cells": rows})
 
