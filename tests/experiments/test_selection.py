@@ -10,6 +10,7 @@ import pytest
 
 from hypcli.envs.doormultikey import make_layout
 from hypcli.experiments.reporting.selection import (MIN_EPISODES, balanced_accuracy, choice_perplexity,
+                                                    chosen_and_best,
                                                     choices_figure, k_figure,
                                                     late_reward, reward_separates, right_pairs,
                                                     run_selection, selection_figure,
@@ -147,6 +148,20 @@ def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):
     sel = run_selection(fake_run(tmp_path, None))
     assert [m["right"] for m in sel["subgoals"]["CollectRedKey"]["members"]] == [True, False]
     assert selection_figure([sel], tmp_path).is_file()
+
+
+def test_a_learned_runs_wrong_choice_is_shown_with_its_accuracy_and_the_best(tmp_path: Path):
+    """m1 (never fires: 0.5) is chosen 8 times of 10 over m0 (exact): the page says by how much."""
+    from hypcli.experiments.reporting.pages import _selection
+    from hypcli.experiments.reporting.report import selection_per_run, selection_support
+
+    sel = run_selection(fake_run(tmp_path, None, [1] * 8 + [0] * 2))
+    assert chosen_and_best(sel["subgoals"]["CollectRedKey"]) == (0.5, 1.0)
+    supported, why = selection_support([sel])
+    assert not supported and "below the best by 0.500 (one run) (at most 0.500)" in why
+    row = selection_per_run([sel])[0]["subgoals"]["CollectRedKey"]
+    assert (row["accuracy"], row["best_accuracy"], row["right"]) == (0.5, 1.0, False)
+    assert "CollectRedKey/m1 ✗ 0.500 (best 1.000), used" in "\n".join(_selection({"selection": [selection_per_run([sel])[0]]}))
 
 
 def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):

@@ -310,7 +310,8 @@ def _selection(data: dict[str, Any]) -> list[str]:
              "its name), ✓ when it is the right one; the share of the run's second-half episodes in "
              "which any member of the subgoal ran; and whether task reward separates its members "
              "there (yes, no, or too few episodes to tell). A subgoal the controller no longer uses "
-             "has nothing left to select.", ""]
+             "has nothing left to select." + _LEARNED * any("accuracy" in c for r in rows
+                                                             for c in r["subgoals"].values()), ""]
     words = {True: "separates", False: "does not separate", None: "too few"}
     body = []
     for r in rows:
@@ -319,10 +320,23 @@ def _selection(data: dict[str, Any]) -> list[str]:
             c = r["subgoals"].get(s)
             cells.append("-" if c is None else
                          f"{c['most_chosen'] or '-'} {'✓' if c['right'] else '✗'}"
-                         f"{' (tied)' if c.get('tied') else ''}, used "
+                         f"{' (tied)' if c.get('tied') else ''}{_accuracy(c)}, used "
                          f"{_pct(c['late_use'])}, {words[c['separates']]}")
         body.append([r["run"], str(r["task"]), str(r["seed"]), *cells])
     return lines + _table(["run", "task", "seed", *subgoals], body)
+
+
+_LEARNED = (" For a learned ensemble the most chosen member's balanced accuracy on the run's visited "
+            "states follows, and in brackets the best member's when it is not that one.")
+
+
+def _accuracy(pair: dict[str, Any]) -> str:
+    """A learned member's balanced accuracy on the visited states against its subgoal's best."""
+    if "accuracy" not in pair:  # planted members are right by construction; older pages lack it
+        return ""
+    if pair["right"]:
+        return f" {pair['accuracy']:.3f}"
+    return f" {pair['accuracy']:.3f} (best {pair['best_accuracy']:.3f})"
 
 
 def _pct(value: float | None) -> str:

@@ -405,16 +405,23 @@ def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     separates its members."""
     from hypcli.experiments.reporting.selection import NEEDED
 
+    from hypcli.experiments.reporting.selection import chosen_and_best
+
     def most(entry: dict[str, Any]) -> str | None:
         member = next((m for m in entry["members"] if m["name"] == entry["most_chosen"]), None)
         return None if member is None else member["kind"] or member["name"]
 
+    def pair(entry: dict[str, Any], learned: bool) -> dict[str, Any]:
+        out = {"most_chosen": most(entry), "right": entry["most_chosen_is_right"],
+               "tied": entry.get("most_chosen_tied", False), "late_use": entry.get("late_use"),
+               "separates": entry.get("reward_separates")}
+        scored = chosen_and_best(entry) if learned else None
+        if scored is not None:  # a learned member is right by its accuracy: the page shows both
+            out["accuracy"], out["best_accuracy"] = scored
+        return out
+
     return [{"run": _label(e), "task": e["task_seed"], "seed": e["seed"],
-             "subgoals": {s: {"most_chosen": most(e["subgoals"][s]),
-                              "right": e["subgoals"][s]["most_chosen_is_right"],
-                              "tied": e["subgoals"][s].get("most_chosen_tied", False),
-                              "late_use": e["subgoals"][s].get("late_use"),
-                              "separates": e["subgoals"][s].get("reward_separates")}
+             "subgoals": {s: pair(e["subgoals"][s], e["method"] != "planted")
                           for s in NEEDED if s in e["subgoals"]}}
             for e in sorted(table, key=lambda e: (_label(e), e["task_seed"], e["seed"]))]
 
@@ -568,26 +575,30 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
                       ) -> tuple[bool, str]:
     """Whether the ensembles' runs chose their most accurate members where the members differ,
     and what the selection measure says either way."""
-    from hypcli.experiments.reporting.selection import NEEDED
+    from hypcli.experiments.reporting.selection import NEEDED, chosen_and_best
 
     entries = [e for e in table if e["method"] in methods]
     if not entries:
         return False, ("the selection measure has no ensemble run to score (runs recorded before "
                        "visited.npz carry no member accuracies)")
-    differ = []
+    differ, shortfall = [], []
     for e in entries:
         for s in NEEDED:
             accs = [m["balanced_accuracy"] for m in e["subgoals"].get(s, {}).get("members", [])
                     if m["balanced_accuracy"] is not None]
             if len(accs) > 1 and max(accs) - min(accs) > DIFFER:
                 differ.append(e["subgoals"][s]["most_chosen_is_right"])
+                chosen, best = chosen_and_best(e["subgoals"][s]) or (max(accs), max(accs))
+                shortfall.append(best - chosen)
     if not differ:
         return False, (f"the ensembles' members agree on the visited states (balanced accuracies "
                        f"within {DIFFER} on every needed subgoal of {len(entries)} runs): nothing "
                        f"was selected")
     share = float(np.mean(differ))
     return share >= MOST_RIGHT, (f"the most chosen member is the most accurate in {share:.2f} of the "
-                                 f"{len(differ)} (run, subgoal) pairs where members differ")
+                                 f"{len(differ)} (run, subgoal) pairs where members differ, its balanced "
+                                 f"accuracy below the best by {fmt(shortfall)} (at most "
+                                 f"{max(shortfall):.3f})")
 
 
 def gap_sources(runs: list[dict[str, Any]]) -> str:

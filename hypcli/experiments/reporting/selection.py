@@ -211,6 +211,17 @@ def selection_table(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [s for s in (run_selection(r) for r in runs) if s is not None]
 
 
+def chosen_and_best(pair: dict[str, Any]) -> tuple[float, float] | None:
+    """The balanced accuracy of a subgoal's most chosen member and the best of its members' (one
+    `run_selection` subgoal entry); None when nothing was chosen or a member has no accuracy. The
+    difference says how far a wrong choice is from the right one: a member 0.001 behind the best
+    counts as wrong by `most_chosen_is_right`."""
+    accs = {m["name"]: m["balanced_accuracy"] for m in pair["members"]}
+    if pair["most_chosen"] is None or any(a is None for a in accs.values()):
+        return None
+    return float(accs[pair["most_chosen"]]), float(max(accs.values()))
+
+
 def right_pairs(table: list[dict[str, Any]], subgoals: tuple[str, ...] = NEEDED,
                 separates: bool | None | str = "any", used: bool | None = None) -> list[bool]:
     """Per (run, needed subgoal) pair: whether the most chosen member is the right one; with
