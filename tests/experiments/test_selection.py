@@ -153,12 +153,14 @@ def test_learned_runs_call_the_most_accurate_member_right(tmp_path: Path):
 def test_a_learned_runs_wrong_choice_is_shown_with_its_accuracy_and_the_best(tmp_path: Path):
     """m1 (never fires: 0.5) is chosen 8 times of 10 over m0 (exact): the page says by how much."""
     from hypcli.experiments.reporting.pages import _selection
-    from hypcli.experiments.reporting.report import selection_per_run, selection_support
+    from hypcli.experiments.reporting.report import selection_per_run, selection_rows, selection_support
 
     sel = run_selection(fake_run(tmp_path, None, [1] * 8 + [0] * 2))
     assert chosen_and_best(sel["subgoals"]["CollectRedKey"]) == (0.5, 1.0)
     supported, why = selection_support([sel])
     assert not supported and "below the best by 0.500 (one run) (at most 0.500)" in why
+    learned = next(r for r in selection_rows([], [sel]) if r.claim == "Selection, learned ensembles")
+    assert learned.verdict == "does not hold" and learned.measurement.startswith("divdis: the most chosen")
     row = selection_per_run([sel])[0]["subgoals"]["CollectRedKey"]
     assert (row["accuracy"], row["best_accuracy"], row["right"]) == (0.5, 1.0, False)
     assert "CollectRedKey/m1 ✗ 0.500 (best 1.000), used" in "\n".join(_selection({"selection": [selection_per_run([sel])[0]]}))

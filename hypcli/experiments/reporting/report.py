@@ -26,7 +26,9 @@ Criteria (the paper gives no numbers; these make "near", "clearly" and "fail" ex
   (`selection.USED`); planted K=3 ends within PLANTED_NEAR of perfect; planted K=10 reaches
   0.8 in at most K_COST x perfect's env steps. The single-CNN claim reads "holds" only when the
   ensembles' most chosen members are their most accurate ones (MOST_RIGHT of the pairs where
-  members differ by more than DIFFER); otherwise its row says what produced the gap. The
+  members differ by more than DIFFER); otherwise its row says what produced the gap. The same
+  measure gets a row of its own for learned ensembles (divdis, standard), with how far the
+  chosen members' accuracies fall below the best ("members agree" when no pair differs). The
   explorer alone (a control) is at most FAIL. These rows come once for the default agent
   settings and once more for each other setting the runs have (`labels.setting`).
 - Redundancy control (when perfect ran with several policies per termination): perfect with
@@ -462,6 +464,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
     rows.append(_separates_row(by_ppo, name))
     rows.append(_used_row(by_ppo, name))
+    rows.extend(_learned_row(table, name))
 
     def planted_at(k: int, selection: str = "ppo") -> Callable[[dict[str, Any]], bool]:
         return lambda r: (r["method"] == "planted" and int(r["config"].get("planted_k", 3)) == k
@@ -549,6 +552,27 @@ def _used_row(planted: list[dict[str, Any]], name: str) -> Row:
     return _pairs_row("Selection where the subgoal is used" + name, paper, text, used, which)
 
 
+def _learned_row(table: list[dict[str, Any]], name: str) -> list[Row]:
+    """Selection in learned ensembles, where no member is planted right: over the (run, needed
+    subgoal) pairs whose members' accuracies differ, whether the most chosen is the most accurate
+    (per method, and pooled for the verdict); none when the page has no learned ensemble."""
+    from hypcli.experiments.reporting.selection import NEEDED
+
+    methods = sorted({e["method"] for e in table} & {"divdis", "standard"})
+    if not methods:
+        return []
+    supported, why = selection_support(table, tuple(methods))
+    text = "; ".join(f"{m}: {selection_support(table, (m,))[1]}" for m in methods)
+    crit = (f"{' and '.join(methods)} runs, PPO's choice, the (run, subgoal) pairs of "
+            f"{', '.join(NEEDED)} whose members' balanced accuracies on the visited states differ "
+            f"by more than {DIFFER}: the most chosen member is the most accurate in at least "
+            f"{MOST_RIGHT} of them, pooled")
+    paper = ("Section 6.4, with learned members: where the hypotheses disagree, the controller "
+             "chooses the one that fits the task.")
+    return [Row("Selection, learned ensembles" + name, paper, text,
+                "members agree" if supported is None else verdict(supported), crit)]
+
+
 def _pairs_row(claim: str, paper: str, text: str, scored: list[float], which: str) -> Row:
     """A selection row over a subset of the (run, subgoal) pairs of PPO's planted runs (`which`
     says which): it holds when the most chosen member is the true one in MOST_RIGHT of them."""
@@ -572,14 +596,15 @@ def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:
 
 
 def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("divdis", "standard")
-                      ) -> tuple[bool, str]:
-    """Whether the ensembles' runs chose their most accurate members where the members differ,
-    and what the selection measure says either way."""
+                      ) -> tuple[bool | None, str]:
+    """Whether the ensembles' runs chose their most accurate members where the members differ
+    (None when no pair of theirs differs, or no run is scored), and what the selection measure
+    says either way."""
     from hypcli.experiments.reporting.selection import NEEDED, chosen_and_best
 
     entries = [e for e in table if e["method"] in methods]
     if not entries:
-        return False, ("the selection measure has no ensemble run to score (runs recorded before "
+        return None, ("the selection measure has no ensemble run to score (runs recorded before "
                        "visited.npz carry no member accuracies)")
     differ, shortfall = [], []
     for e in entries:
@@ -591,7 +616,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
                 chosen, best = chosen_and_best(e["subgoals"][s]) or (max(accs), max(accs))
                 shortfall.append(best - chosen)
     if not differ:
-        return False, (f"the ensembles' members agree on the visited states (balanced accuracies "
+        return None, (f"the ensembles' members agree on the visited states (balanced accuracies "
                        f"within {DIFFER} on every needed subgoal of {len(entries)} runs): nothing "
                        f"was selected")
     share = float(np.mean(differ))
