@@ -163,7 +163,10 @@ def test_a_learned_runs_wrong_choice_is_shown_with_its_accuracy_and_the_best(tmp
     assert learned.verdict == "does not hold" and learned.measurement.startswith("divdis: the most chosen")
     row = selection_per_run([sel])[0]["subgoals"]["CollectRedKey"]
     assert (row["accuracy"], row["best_accuracy"], row["right"]) == (0.5, 1.0, False)
-    assert "CollectRedKey/m1 ✗ 0.500 (best 1.000), used" in "\n".join(_selection({"selection": [selection_per_run([sel])[0]]}))
+    page = selection_per_run([sel])
+    assert "CollectRedKey/m1 ✗ 0.500 (best 1.000), used" in "\n".join(_selection({"selection": page}))
+    page[0]["subgoals"]["CollectRedKey"].update(accuracy=0.99987, best_accuracy=1.0)
+    assert "CollectRedKey/m1 ✗ 0.9999 (best 1.0000), used" in "\n".join(_selection({"selection": page}))
 
 
 def test_k_figure_draws_steps_to_the_level_against_k(tmp_path: Path):

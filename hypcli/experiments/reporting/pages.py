@@ -336,7 +336,9 @@ def _accuracy(pair: dict[str, Any]) -> str:
         return ""
     if pair["right"]:
         return f" {pair['accuracy']:.3f}"
-    return f" {pair['accuracy']:.3f} (best {pair['best_accuracy']:.3f})"
+    chosen, best = pair["accuracy"], pair["best_accuracy"]
+    digits = next((d for d in range(3, 7) if f"{chosen:.{d}f}" != f"{best:.{d}f}"), 6)  # a near tie shows as one
+    return f" {chosen:.{digits}f} (best {best:.{digits}f})"
 
 
 def _pct(value: float | None) -> str:
