@@ -191,6 +191,18 @@ def test_stage_runs_its_cells_and_their_inputs_and_leaves_the_rest(local_ray, tm
     assert code == 2 and err.count("\n") == 1 and "--stage train: the spec has no such stage (its stages: data, cls)" in err
 
 
+def test_a_stage_left_out_counts_its_finished_cells_as_done(local_ray, tmp_path) -> None:
+    """Two sweeps of one spec, each of one stage: the second's record calls the first's cells
+    done before (skipped), not left out, so a page of it counts what the folder holds."""
+    two = DATA_ONLY + DATA_ONLY.split("stages:")[1].replace("name: data", "name: more").replace(
+        "random_placements: 20", "random_placements: 19")
+    spec = load_spec(str(_spec_file(tmp_path, tmp_path / "runs", two)))
+    run_sweep(spec, show_progress=False, stages=["data"])
+    outcome = run_sweep(spec, show_progress=False, stages=["more"])
+    assert {c.id: outcome.status[c.index] for c in outcome.cells} == {
+        "data/s0": "skipped", "data/s1": "skipped", "more/s0": "done", "more/s1": "done"}
+
+
 def test_reuse_takes_no_cell_with_inputs_and_names_a_folder_without_sweeps(tmp_path, monkeypatch,
                                                                            capsys) -> None:
     from cli_in_process import hyp

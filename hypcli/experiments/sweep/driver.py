@@ -130,10 +130,10 @@ def _drive(spec: Spec, cells: list[Cell], show_progress: bool, on_settled: Any,
     waiting: list[Cell] = []
     reused: dict[int, str] = {}
     for cell in cells:
-        if wanted is not None and cell.index not in wanted:
-            status[cell.index] = LEFT_OUT
-            continue
         done = is_done(cell, runs)
+        if wanted is not None and cell.index not in wanted:  # a finished cell counts as done all the same
+            status[cell.index] = "skipped" if done else LEFT_OUT
+            continue
         found = None if done else match(cell, runs, finished)
         if found is not None:
             adopt(cell, runs, found)
