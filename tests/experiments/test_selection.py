@@ -161,6 +161,8 @@ def test_a_learned_runs_wrong_choice_is_shown_with_its_accuracy_and_the_best(tmp
     assert not supported and "below the best by 0.500 (one run) (at most 0.500)" in why
     learned = next(r for r in selection_rows([], [sel]) if r.claim == "Selection, learned ensembles")
     assert learned.verdict == "does not hold" and learned.measurement.startswith("divdis: the most chosen")
+    assert learned.measurement.endswith("pooled, where reward separates the members: 0 of 0; where the "
+                                        "subgoal is still used (in 0.5 of late episodes): 0 of 0")
     row = selection_per_run([sel])[0]["subgoals"]["CollectRedKey"]
     assert (row["accuracy"], row["best_accuracy"], row["right"]) == (0.5, 1.0, False)
     page = selection_per_run([sel])

@@ -556,13 +556,20 @@ def _learned_row(table: list[dict[str, Any]], name: str) -> list[Row]:
     """Selection in learned ensembles, where no member is planted right: over the (run, needed
     subgoal) pairs whose members' accuracies differ, whether the most chosen is the most accurate
     (per method, and pooled for the verdict); none when the page has no learned ensemble."""
-    from hypcli.experiments.reporting.selection import NEEDED
+    from hypcli.experiments.reporting.selection import NEEDED, USED
 
     methods = sorted({e["method"] for e in table} & {"divdis", "standard"})
     if not methods:
         return []
     supported, why = selection_support(table, tuple(methods))
     text = "; ".join(f"{m}: {selection_support(table, (m,))[1]}" for m in methods)
+    pairs = differing_pairs([e for e in table if e["method"] in methods])
+    where = {"reward separates the members": [p for p in pairs if p.get("reward_separates")],
+             f"the subgoal is still used (in {USED} of late episodes)": [
+                 p for p in pairs if (p.get("late_use") or 0.0) >= USED]}
+    if pairs:  # the planted rows' splits, here to say where a wrong choice came from
+        text += "; pooled, " + "; ".join(f"where {what}: {sum(p['most_chosen_is_right'] for p in split)} of "
+                                         f"{len(split)}" for what, split in where.items())
     crit = (f"{' and '.join(methods)} runs, PPO's choice, the (run, subgoal) pairs of "
             f"{', '.join(NEEDED)} whose members' balanced accuracies on the visited states differ "
             f"by more than {DIFFER}: the most chosen member is the most accurate in at least "
@@ -595,26 +602,34 @@ def _explorer_row(runs: list[dict[str, Any]], name: str) -> list[Row]:
                 verdict(float(np.mean(alone)) <= FAIL) if alone else "not run", crit)]
 
 
+def differing_pairs(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The needed subgoals' entries (`run_selection`'s) whose members' balanced accuracies on
+    the visited states span more than DIFFER: the pairs where a learned ensemble has a choice."""
+    from hypcli.experiments.reporting.selection import NEEDED
+
+    pairs = []
+    for e in entries:
+        for s in NEEDED:
+            accs = [m["balanced_accuracy"] for m in e["subgoals"].get(s, {}).get("members", [])]
+            if len(accs) > 1 and None not in accs and max(accs) - min(accs) > DIFFER:
+                pairs.append(e["subgoals"][s])
+    return pairs
+
+
 def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("divdis", "standard")
                       ) -> tuple[bool | None, str]:
     """Whether the ensembles' runs chose their most accurate members where the members differ
     (None when no pair of theirs differs, or no run is scored), and what the selection measure
     says either way."""
-    from hypcli.experiments.reporting.selection import NEEDED, chosen_and_best
+    from hypcli.experiments.reporting.selection import chosen_and_best
 
     entries = [e for e in table if e["method"] in methods]
     if not entries:
         return None, ("the selection measure has no ensemble run to score (runs recorded before "
                        "visited.npz carry no member accuracies)")
-    differ, shortfall = [], []
-    for e in entries:
-        for s in NEEDED:
-            accs = [m["balanced_accuracy"] for m in e["subgoals"].get(s, {}).get("members", [])
-                    if m["balanced_accuracy"] is not None]
-            if len(accs) > 1 and max(accs) - min(accs) > DIFFER:
-                differ.append(e["subgoals"][s]["most_chosen_is_right"])
-                chosen, best = chosen_and_best(e["subgoals"][s]) or (max(accs), max(accs))
-                shortfall.append(best - chosen)
+    pairs = differing_pairs(entries)
+    differ = [pair["most_chosen_is_right"] for pair in pairs]
+    shortfall = [best - chosen for chosen, best in (chosen_and_best(pair) for pair in pairs)]
     if not differ:
         return None, (f"the ensembles' members agree on the visited states (balanced accuracies "
                        f"within {DIFFER} on every needed subgoal of {len(entries)} runs): nothing "
