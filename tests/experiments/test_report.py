@@ -197,6 +197,26 @@ def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> No
     assert (tmp_path / "out" / "figure6_selection.png").is_file()
 
 
+def test_a_cnn_gap_where_members_differ_and_the_wrong_one_is_chosen_is_not_supported(tmp_path: Path) -> None:
+    """The members differ and each ensemble's most chosen is its least accurate: the ensembles'
+    lead over cnn is not credited to selection, and each gap run names its selection."""
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.9, "cnn": 0.5, "divdis": 0.9, "standard": 0.88}, most=0.95, least=0.1)
+    for method in ("divdis", "standard"):
+        for seed in (0, 1):
+            visited = runs / "agent" / f"{method}-s{seed}" / "visited.npz"
+            with np.load(visited) as npz:
+                arrays = dict(npz)
+            arrays["fires"][:, [0, 1, 2, 3]] = arrays["fires"][:, [1, 0, 3, 2]]  # the chosen is the wrong one
+            np.savez(visited, **arrays)
+    path = write_report(runs, tmp_path / "out")
+    rows = {r["claim"]: r for r in json.loads((path.parent / "report.json").read_text())["rows"]}
+    cnn = rows["Figure 5, single CNN"]
+    assert cnn["verdict"] == "not supported by selection"
+    assert "most accurate member chosen in 0 of the" in cnn["measurement"]
+    assert rows["Selection, learned ensembles"]["verdict"] == "does not hold"
+
+
 def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: Path) -> None:
     """The goal-seeking explorer lets a decoy that never fires solve a task alone, so runs with the
     plain explorer are judged apart from the defaults' (here: right under the defaults, wrong

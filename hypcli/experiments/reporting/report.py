@@ -641,10 +641,24 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
                                  f"{max(shortfall):.3f})")
 
 
-def gap_sources(runs: list[dict[str, Any]]) -> str:
-    """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, and whether
-    cnn equals perfect run for run (then the gap is the ensembles' extra policies)."""
+def gap_sources(runs: list[dict[str, Any]], table: list[dict[str, Any]] = ()) -> tuple[str, bool]:
+    """The (task, seed) pairs where cnn falls at least BELOW under the ensembles, with the
+    ensembles' selection on that pair where their members differ, and whether cnn equals perfect
+    run for run (then the gap is the ensembles' extra policies, the second value)."""
     from hypcli.experiments.reporting.labels import run_label
+
+    right: dict[tuple[int, int], list[bool]] = {}
+    for e in table:
+        if e["method"] in ("divdis", "standard"):
+            right.setdefault((e["task_seed"], e["seed"]), []).extend(
+                p["most_chosen_is_right"] for p in differing_pairs([e]))
+
+    def selected(t: int, s: int) -> str:
+        if (t, s) not in right:
+            return ""
+        hits = right[(t, s)]
+        return (f"; most accurate member chosen in {sum(hits)} of the {len(hits)} pairs where members "
+                f"differ" if hits else "; members agree")
 
     final = {(run_label(r), int(r["task_seed"]), int(r["seed"])): float(r["summary"]["final_mean_reward"])
              for r in runs}
@@ -654,24 +668,30 @@ def gap_sources(runs: list[dict[str, Any]]) -> str:
         ens = [final[(m, t, s)] for m in ("divdis", "standard") if (m, t, s) in final]
         if ens and min(ens) - final[("cnn", t, s)] >= BELOW:
             perfect = f", perfect {final[('perfect', t, s)]:.3f}" if ("perfect", t, s) in final else ""
-            gaps.append(f"task {t} seed {s} (cnn {final[('cnn', t, s)]:.3f}, ensembles {min(ens):.3f}{perfect})")
+            gaps.append(f"task {t} seed {s} (cnn {final[('cnn', t, s)]:.3f}, ensembles {min(ens):.3f}{perfect}"
+                        f"{selected(t, s)})")
     same = [final[("cnn", t, s)] == final[("perfect", t, s)] for t, s in pairs if ("perfect", t, s) in final]
     text = "the gap comes from " + ("; ".join(gaps) if gaps else "no single run")
-    if same and all(same):
+    redundancy = bool(same) and all(same)
+    if redundancy:
         text += ("; cnn equals perfect run for run, so the ensembles gain by their extra policies "
                  "per subgoal, not by a better hypothesis")
-    return text
+    return text, redundancy
 
 
 def check_cnn_by_selection(rows: list[Row], runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> None:
     """A "holds" on the single-CNN claim stands only when the selection measure supports it;
-    otherwise the row says what produced the gap."""
+    otherwise the row says what produced the gap: "gap not from selection" when the members agree
+    or cnn equals perfect, "not supported by selection" when members differ and the most chosen
+    are too seldom the most accurate."""
     for row in rows:
         if row.claim == "Figure 5, single CNN" and row.verdict == "holds":
             supported, why = selection_support(table)
-            if not supported:
-                row.verdict = "gap not from selection"
-                row.measurement += f"; {why}; {gap_sources(runs)}"
+            if not supported:  # nothing selected, or cnn is perfect: the gap is not a hypothesis's
+                sources, redundancy = gap_sources(runs, table)
+                row.verdict = ("gap not from selection" if supported is None or redundancy
+                               else "not supported by selection")
+                row.measurement += f"; {why}; {sources}"
             else:
                 row.measurement += f"; {why}"
             row.criterion += "; and the selection measure supports it (see Selection)"
