@@ -175,19 +175,23 @@ def test_a_report_cell_counts_its_sweep_finished_once_every_other_cell_is(tmp_pa
     assert "run in part, 2 cells left out (--stage); 1 of 2 cells done" in write_report(runs, tmp_path / "c").read_text()
 
 
-def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> None:
-    """cnn equals perfect run for run and the ensembles' members agree: the ensembles' lead is
-    their extra policies, and the single-CNN row must not read "holds"."""
-    runs = tmp_path / "runs"
-    _agents(runs, {"perfect": 0.5, "cnn": 0.5, "divdis": 0.9, "standard": 0.88}, most=0.95, least=0.1)
+def _edit_ensembles_fires(runs: Path, edit) -> None:
+    """Rewrite the first four members' answers in the divdis and standard runs' visited.npz."""
     for method in ("divdis", "standard"):
         for seed in (0, 1):
             visited = runs / "agent" / f"{method}-s{seed}" / "visited.npz"
             with np.load(visited) as npz:
                 arrays = dict(npz)
-            arrays["fires"][:, 1] = arrays["fires"][:, 0]  # the two members agree
-            arrays["fires"][:, 3] = arrays["fires"][:, 2]
+            arrays["fires"][:, :4] = edit(arrays["fires"][:, :4])
             np.savez(visited, **arrays)
+
+
+def test_a_cnn_gap_without_selection_says_what_produced_it(tmp_path: Path) -> None:
+    """cnn equals perfect run for run and the ensembles' members agree: the ensembles' lead is
+    their extra policies, and the single-CNN row must not read "holds"."""
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.5, "cnn": 0.5, "divdis": 0.9, "standard": 0.88}, most=0.95, least=0.1)
+    _edit_ensembles_fires(runs, lambda fires: fires[:, [0, 0, 2, 2]])  # the two members agree
     path = write_report(runs, tmp_path / "out")
     rows = {r["claim"]: r for r in json.loads((path.parent / "report.json").read_text())["rows"]}
     cnn = rows["Figure 5, single CNN"]
@@ -202,13 +206,7 @@ def test_a_cnn_gap_where_members_differ_and_the_wrong_one_is_chosen_is_not_suppo
     lead over cnn is not credited to selection, and each gap run names its selection."""
     runs = tmp_path / "runs"
     _agents(runs, {"perfect": 0.9, "cnn": 0.5, "divdis": 0.9, "standard": 0.88}, most=0.95, least=0.1)
-    for method in ("divdis", "standard"):
-        for seed in (0, 1):
-            visited = runs / "agent" / f"{method}-s{seed}" / "visited.npz"
-            with np.load(visited) as npz:
-                arrays = dict(npz)
-            arrays["fires"][:, [0, 1, 2, 3]] = arrays["fires"][:, [1, 0, 3, 2]]  # the chosen is the wrong one
-            np.savez(visited, **arrays)
+    _edit_ensembles_fires(runs, lambda fires: fires[:, [1, 0, 3, 2]])  # the chosen is the wrong one
     path = write_report(runs, tmp_path / "out")
     rows = {r["claim"]: r for r in json.loads((path.parent / "report.json").read_text())["rows"]}
     cnn = rows["Figure 5, single CNN"]
