@@ -405,9 +405,7 @@ def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The page's per-run selection table: for each needed subgoal, the most chosen member (its
     planted kind, or its name), whether it is right, the subgoal's late use and whether reward
     separates its members."""
-    from hypcli.experiments.reporting.selection import NEEDED
-
-    from hypcli.experiments.reporting.selection import chosen_and_best
+    from hypcli.experiments.reporting.selection import NEEDED, chosen_and_best
 
     def most(entry: dict[str, Any]) -> str | None:
         member = next((m for m in entry["members"] if m["name"] == entry["most_chosen"]), None)
@@ -629,16 +627,16 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
                        "visited.npz carry no member accuracies)")
     pairs = differing_pairs(entries)
     differ = [pair["most_chosen_is_right"] for pair in pairs]
-    shortfall = [best - chosen for chosen, best in (chosen_and_best(pair) for pair in pairs)]
+    shortfall = [best - chosen for chosen, best in filter(None, map(chosen_and_best, pairs))]
     if not differ:
         return None, (f"the ensembles' members agree on the visited states (balanced accuracies "
                        f"within {DIFFER} on every needed subgoal of {len(entries)} runs): nothing "
                        f"was selected")
     share = float(np.mean(differ))
     return share >= MOST_RIGHT, (f"the most chosen member is the most accurate in {share:.2f} of the "
-                                 f"{len(differ)} (run, subgoal) pairs where members differ, its balanced "
-                                 f"accuracy below the best by {fmt(shortfall)} (at most "
-                                 f"{max(shortfall):.3f})")
+                                 f"{len(differ)} (run, subgoal) pairs where members differ"
+                                 + (f", its balanced accuracy below the best by {fmt(shortfall)} (at most "
+                                    f"{max(shortfall):.3f})" if shortfall else ""))
 
 
 def gap_sources(runs: list[dict[str, Any]], table: list[dict[str, Any]] = ()) -> tuple[str, bool]:
@@ -687,7 +685,7 @@ def check_cnn_by_selection(rows: list[Row], runs: list[dict[str, Any]], table: l
     for row in rows:
         if row.claim == "Figure 5, single CNN" and row.verdict == "holds":
             supported, why = selection_support(table)
-            if not supported:  # nothing selected, or cnn is perfect: the gap is not a hypothesis's
+            if not supported:
                 sources, redundancy = gap_sources(runs, table)
                 row.verdict = ("gap not from selection" if supported is None or redundancy
                                else "not supported by selection")
