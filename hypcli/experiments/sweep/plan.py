@@ -136,7 +136,7 @@ def plan(spec: Spec) -> list[Cell]:
 
 
 LEFT_OUT = "left out"
-"""The status of a cell that `--stage` did not ask for."""
+"""The status of an unfinished cell that `--stage` did not ask for (a finished one is skipped)."""
 
 
 def needed(cells: list[Cell], stages: list[str]) -> set[int]:
