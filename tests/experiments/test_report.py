@@ -213,6 +213,10 @@ def test_a_cnn_gap_where_members_differ_and_the_wrong_one_is_chosen_is_not_suppo
     assert cnn["verdict"] == "not supported by selection"
     assert "most accurate member chosen in 0 of the" in cnn["measurement"]
     assert rows["Selection, learned ensembles"]["verdict"] == "does not hold"
+    selection = rows["Selection"]  # the planted row: learned numbers beside it, no verdict from them
+    assert selection["verdict"] == "not run"
+    assert selection["measurement"].startswith("no planted run; learned ensembles")
+    assert "divdis (ppo): 0.000 ± 0.000" in selection["measurement"]
 
 
 def test_runs_with_the_plain_explorer_get_selection_rows_of_their_own(tmp_path: Path) -> None:

@@ -439,6 +439,20 @@ def selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]]) -> l
                                                                  name)]
 
 
+def _selection_text(planted: list[str], learned: list[str]) -> str:
+    """The selection row's measurement: planted runs, which the verdict reads, then learned
+    ensembles, whose every member ties the best where members agree (scored where they differ
+    by the "Selection, learned ensembles" row)."""
+    if not planted and not learned:
+        return "no run with several members per subgoal"
+    text = "; ".join(planted) or "no planted run"
+    if learned:
+        text += ("; learned ensembles, the most accurate member counting as right and pairs whose "
+                 "members agree included (the verdict reads planted runs only; \"Selection, learned "
+                 "ensembles\" scores the pairs where members differ): " + "; ".join(learned))
+    return text
+
+
 def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], name: str) -> list[Row]:
     """`selection_rows` for the runs of one setting (`name`: its label suffix, "" for the defaults)."""
     from hypcli.experiments.reporting.labels import explorer_alone, selection_rule
@@ -452,13 +466,16 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     groups: dict[str, list[dict[str, Any]]] = {}
     for entry in table:
         groups.setdefault(_label(entry), []).append(entry)
-    parts = [f"{label}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
-             for label, g in sorted(groups.items()) if right_pairs(g)]
+    def parts(kind: Callable[[str], bool]) -> list[str]:
+        return [f"{label}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
+                for label, g in sorted(groups.items()) if kind(g[0]["method"]) and right_pairs(g)]
+
     by_ppo = [e for e in table if e["method"] == "planted" and e["selection"] == "ppo"]
     planted = [float(v) for v in right_pairs(by_ppo)]
     if name and not planted:
         return _explorer_row(runs, name)
-    rows.append(Row("Selection" + name, paper, "; ".join(parts) or "no run with several members per subgoal",
+    rows.append(Row("Selection" + name, paper, _selection_text(parts(lambda m: m == "planted"),
+                                                               parts(lambda m: m != "planted")),
                     verdict(mean_se(planted)[0] >= MOST_RIGHT) if planted else "not run", crit))
     rows.append(_separates_row(by_ppo, name))
     rows.append(_used_row(by_ppo, name))
