@@ -264,3 +264,35 @@ def test_a_method_at_one_setting_of_its_own_joins_the_pool_and_one_at_several_do
     cells(tmp_path / "one", "dbat", 0.1)
     pooled = pooled_results(tmp_path / "one", CLASSIFIER_FORMAT)
     assert sorted({c["method"] for c in pooled["cells"]}) == ["cnn", "divdis"] and pooled["joined"] == {}
+
+
+def _with_classifiers(run: Path, classifiers: Path, **weights: float) -> None:
+    """Point an agent run at a classifier run of the minigrid preset with these DivDis weights."""
+    classifiers.mkdir(parents=True)
+    config = {"domain": "minigrid", "preset": "minigrid", "diversity_weight": 1e-4, "marginal_weight": 0.0, **weights}
+    (classifiers / "run.json").write_text(json.dumps({"config": config}))
+    record = json.loads((run / "run.json").read_text())
+    record["config"]["classifiers"] = str(classifiers)
+    (run / "run.json").write_text(json.dumps(record))
+
+
+def test_divdis_at_other_weights_than_its_presets_is_a_line_of_its_own(tmp_path: Path) -> None:
+    """divdis agents over classifiers trained at diversity 1 + marginal 1 are named so, and stay
+    out of the paper's divdis (Figure 5's ensembles, Figure 6), while a run at the preset's own
+    weights is plain divdis."""
+    runs = tmp_path / "runs"
+    _agents(runs, {"perfect": 0.9, "divdis": 0.9, "standard": 0.9, "cnn": 0.5}, most=0.95, least=0.1)
+    _with_classifiers(runs / "agent" / "divdis-s0", tmp_path / "cls" / "preset")
+    for seed in (0, 1):
+        run = runs / "agent-dm" / f"divdis-s{seed}"
+        _agent_run(run, "divdis", seed, 0.0, 0.1, 0.95)
+        _with_classifiers(run, tmp_path / "cls" / f"d1-m1-s{seed}", diversity_weight=1.0, marginal_weight=1.0)
+    path = write_report(runs, tmp_path / "out")
+    rows = {r["claim"]: r for r in json.loads((path.parent / "report.json").read_text())["rows"]}
+    assert "divdis 0.905 ± 0.005" in rows["Figure 5, ensembles"]["measurement"]
+    assert rows["Figure 5, ensembles"]["verdict"] == "holds"
+    assert rows["Figure 6"]["measurement"].startswith("most chosen 0.933 ± 0.000 (2 runs)")  # dm's: 0.083
+    learned = rows["Selection, learned ensembles"]["measurement"]
+    assert learned.startswith("divdis: the most chosen member is the most accurate in 1.00")
+    assert "; divdis, diversity 1, marginal 1: the most chosen member is the most accurate in 0.00" in learned
+    assert "| divdis, diversity 1, marginal 1 |" in path.read_text()

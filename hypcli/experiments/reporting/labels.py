@@ -42,11 +42,23 @@ def selection_rule(config: dict[str, Any]) -> str:
     return f"{rule}, discount {discount:g}" if rule == "bandit" and discount != 1 else rule
 
 
+DIVDIS_WEIGHTS = (("diversity", "diversity_weight"), ("marginal", "marginal_weight"))
+"""The classifier settings that make a divdis agent another line: (name on the page, field)."""
+
+
+def classifier_setting(run: dict[str, Any]) -> str:
+    """The DivDis weights of a run's classifiers where they differ from their preset's (as
+    `find_agent_runs` reads them into "classifier_changes"), e.g. ", diversity 1, marginal 1";
+    "" for the preset's own. Such a run is another line, and not the paper's divdis."""
+    changes = run.get("classifier_changes") or {}
+    return "".join(f", {name} {changes[field]:g}" for name, field in DIVDIS_WEIGHTS if field in changes)
+
+
 def run_label(run: dict[str, Any]) -> str:
-    """A run's method, with the settings that make it another line: a planted run's K, a
-    selection rule other than PPO's, more than one policy per termination, the explorer alone
-    (a flat DQN at epsilon 1), and `setting`."""
-    config, label = run["config"], run["method"]
+    """A run's method, with the settings that make it another line: its classifiers' DivDis
+    weights other than the preset's, a planted run's K, a selection rule other than PPO's, more
+    than one policy per termination, the explorer alone (a flat DQN at epsilon 1), and `setting`."""
+    config, label = run["config"], run["method"] + classifier_setting(run)
     if explorer_alone(run):
         label = "explorer alone"
     if label == "planted":

@@ -24,7 +24,7 @@ from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import MINIGRID_SUBGOALS  # noqa: E402
 from hypcli.envs.render import LayoutRenderer  # noqa: E402
 from hypcli.errors import HypError  # noqa: E402
-from hypcli.experiments.reporting.labels import run_label  # noqa: E402
+from hypcli.experiments.reporting.labels import DIVDIS_WEIGHTS, classifier_setting, run_label  # noqa: E402
 from hypcli.runfolder import COMPLETE, loading, read_json  # noqa: E402
 
 LINE_STYLES = {"divdis": "-", "standard": "--", "cnn": "-", "perfect": ":", "planted": "-.",
@@ -59,6 +59,7 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
         seen.add(same)
         data["records"] = read_json(meta.parent / "records.json", "records file")
         data["folder"] = meta.parent
+        data["classifier_changes"] = classifier_changes(data)
         with loading(meta.parent, "a complete `hyp run-agent` output"):  # the fields used below
             rec, summary = data["records"], data["summary"]
             float(summary["steps"]) + float(summary["final_mean_reward"])
@@ -75,6 +76,23 @@ def find_agent_runs(root: Path) -> list[dict[str, Any]]:
     if not runs:
         raise HypError(f"no `hyp run-agent` outputs under {root}")
     return runs
+
+
+def classifier_changes(run: dict[str, Any]) -> dict[str, float]:
+    """The DivDis weights of a divdis run's classifiers that differ from their preset's ({} when
+    none do, or the classifier run cannot be read): `labels.classifier_setting` names them."""
+    from hypcli.classifiers.config import load_preset
+
+    folder = run.get("config", {}).get("classifiers")
+    if run.get("method") != "divdis" or not folder:
+        return {}
+    try:
+        config = json.loads((Path(folder) / "run.json").read_text())["config"]
+        preset = load_preset(config["preset"] or config["domain"], config["domain"])
+    except (OSError, ValueError, KeyError, TypeError, HypError):
+        return {}
+    return {field: config[field] for _, field in DIVDIS_WEIGHTS
+            if field in config and config[field] != getattr(preset, field)}
 
 
 def reward_curve(episodes: list[list[float]], grid: np.ndarray, window: float) -> np.ndarray:
@@ -144,7 +162,8 @@ def figure6_run(runs: list[dict[str, Any]], subgoal: str = "CollectRedKey",
                   or r["method"] == method]
     if not candidates:
         raise HypError(f"no run of method {method or 'divdis/standard'} to draw Figure 6 from")
-    run = sorted(candidates, key=lambda r: (METHOD_ORDER.index(r["method"]), r["task_seed"], r["seed"]))[0]
+    run = sorted(candidates, key=lambda r: (METHOD_ORDER.index(r["method"]), classifier_setting(r) != "",
+                                            r["task_seed"], r["seed"]))[0]
     idx = [i for i, name in enumerate(run["records"]["skills"]) if name.startswith(subgoal + "/")]
     if not idx:
         raise HypError(f"the {run['method']} run has no hypotheses for subgoal '{subgoal}'")

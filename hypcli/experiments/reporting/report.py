@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from hypcli.errors import HypError
+from hypcli.experiments.reporting.labels import classifier_setting
 from hypcli.experiments.reporting.pages import page_data, write_page
 from hypcli.provenance import find_records
 
@@ -347,7 +348,7 @@ def redundancy_row(runs: list[dict[str, Any]]) -> list[Row]:
     a, b = [many[c] for c in common], [one[c] for c in common]
     text = f"perfect x{p} policies {fmt(a)}, perfect {fmt(b)} over {len(common)} (task, seed) pairs"
     for method in ("standard", "divdis"):
-        theirs = finals(lambda r, m=method: r["method"] == m)
+        theirs = finals(lambda r, m=method: r["method"] == m and not classifier_setting(r))
         shared = [c for c in common if c in theirs]
         if shared:
             text += (f"; {method} {fmt([theirs[c] for c in shared])} against x{p} "
@@ -380,7 +381,7 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
              "the one it chooses least does not.")
     crit = (f"divdis runs, {FIGURE6_SUBGOAL}: most chosen fires where the subgoal holds at least "
             f"{MOST_TRUE} of the time, least chosen at most {LEAST_TRUE}")
-    divdis = [r for r in runs if r["method"] == "divdis"]
+    divdis = [r for r in runs if r["method"] == "divdis" and not classifier_setting(r)]
     pairs = [hypothesis_truth(r, FIGURE6_SUBGOAL) for r in divdis]
     most = [m for m, _ in pairs if m is not None]
     least = [v for _, v in pairs if v is not None]
@@ -398,7 +399,7 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
 
 def _label(entry: dict[str, Any]) -> str:
     k = f" K={entry['k']}" if entry["method"] == "planted" else ""
-    return f"{entry['method']}{k} ({entry['selection']}{entry.get('setting', '')})"
+    return f"{entry['method']}{entry.get('classifier', '')}{k} ({entry['selection']}{entry.get('setting', '')})"
 
 
 def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -573,12 +574,12 @@ def _learned_row(table: list[dict[str, Any]], name: str) -> list[Row]:
     (per method, and pooled for the verdict); none when the page has no learned ensemble."""
     from hypcli.experiments.reporting.selection import NEEDED, USED
 
-    methods = sorted({e["method"] for e in table} & {"divdis", "standard"})
+    methods = sorted({e["method"] + e.get("classifier", "") for e in table if e["method"] in ("divdis", "standard")})
     if not methods:
         return []
     supported, why = selection_support(table, tuple(methods))
     text = "; ".join(f"{m}: {selection_support(table, (m,))[1]}" for m in methods)
-    pairs = differing_pairs([e for e in table if e["method"] in methods])
+    pairs = differing_pairs([e for e in table if e["method"] in ("divdis", "standard")])
     where = {"reward separates the members": [p for p in pairs if p.get("reward_separates")],
              f"the subgoal is still used (in {USED} of late episodes)": [
                  p for p in pairs if (p.get("late_use") or 0.0) >= USED]}
@@ -638,7 +639,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
     says either way."""
     from hypcli.experiments.reporting.selection import chosen_and_best
 
-    entries = [e for e in table if e["method"] in methods]
+    entries = [e for e in table if e["method"] + e.get("classifier", "") in methods]
     if not entries:
         return None, ("the selection measure has no ensemble run to score (runs recorded before "
                        "visited.npz carry no member accuracies)")
@@ -664,7 +665,7 @@ def gap_sources(runs: list[dict[str, Any]], table: list[dict[str, Any]] = ()) ->
 
     right: dict[tuple[int, int], list[bool]] = {}
     for e in table:
-        if e["method"] in ("divdis", "standard"):
+        if e["method"] in ("divdis", "standard") and not e.get("classifier"):
             right.setdefault((e["task_seed"], e["seed"]), []).extend(
                 p["most_chosen_is_right"] for p in differing_pairs([e]))
 

@@ -38,7 +38,7 @@ from hypcli.agent.visits import load_visited  # noqa: E402
 from hypcli.atomic import atomic_path, save_figure, save_png  # noqa: E402
 from hypcli.envs.layout import make_layout  # noqa: E402
 from hypcli.envs.predicates import predicate_table  # noqa: E402
-from hypcli.experiments.reporting.labels import run_label, selection_rule, setting  # noqa: E402
+from hypcli.experiments.reporting.labels import classifier_setting, run_label, selection_rule, setting  # noqa: E402
 from hypcli.provenance import provenance  # noqa: E402
 from hypcli.runfolder import loading  # noqa: E402
 
@@ -151,7 +151,8 @@ def run_selection(run: dict[str, Any]) -> dict[str, Any] | None:
     late_skill, late_episode = term["skill"][late], episode_of[late]
     late_total = len(np.unique(late_episode))
     windows = max(1, -(-total // WINDOW))
-    out: dict[str, Any] = {"folder": str(folder), "method": run["method"], "task_seed": int(run["task_seed"]),
+    out: dict[str, Any] = {"folder": str(folder), "method": run["method"],
+                           "classifier": classifier_setting(run), "task_seed": int(run["task_seed"]),
                            "seed": int(run["seed"]), "k": max(len(g) for g in groups.values()),
                            "selection": selection_rule(run["config"]),
                            "setting": setting(run), "late_episodes": late_total, "subgoals": {}}
