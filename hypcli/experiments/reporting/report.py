@@ -397,9 +397,14 @@ def figure6_row(runs: list[dict[str, Any]]) -> Row:
 
 # -- selection ------------------------------------------------------------------------------------
 
+def _ensemble(entry: dict[str, Any]) -> str:
+    """A selection entry's method with its classifiers' DivDis weights, when not the preset's."""
+    return entry["method"] + entry.get("classifier", "")
+
+
 def _label(entry: dict[str, Any]) -> str:
     k = f" K={entry['k']}" if entry["method"] == "planted" else ""
-    return f"{entry['method']}{entry.get('classifier', '')}{k} ({entry['selection']}{entry.get('setting', '')})"
+    return f"{_ensemble(entry)}{k} ({entry['selection']}{entry.get('setting', '')})"
 
 
 def selection_per_run(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -467,6 +472,7 @@ def _selection_rows(runs: list[dict[str, Any]], table: list[dict[str, Any]], nam
     groups: dict[str, list[dict[str, Any]]] = {}
     for entry in table:
         groups.setdefault(_label(entry), []).append(entry)
+
     def parts(kind: Callable[[str], bool]) -> list[str]:
         return [f"{label}: {fmt([float(v) for v in right_pairs(g)])} of {len(right_pairs(g))} pairs"
                 for label, g in sorted(groups.items()) if kind(g[0]["method"]) and right_pairs(g)]
@@ -574,7 +580,7 @@ def _learned_row(table: list[dict[str, Any]], name: str) -> list[Row]:
     (per method, and pooled for the verdict); none when the page has no learned ensemble."""
     from hypcli.experiments.reporting.selection import NEEDED, USED
 
-    methods = sorted({e["method"] + e.get("classifier", "") for e in table if e["method"] in ("divdis", "standard")})
+    methods = sorted({_ensemble(e) for e in table if e["method"] in ("divdis", "standard")})
     if not methods:
         return []
     supported, why = selection_support(table, tuple(methods))
@@ -639,7 +645,7 @@ def selection_support(table: list[dict[str, Any]], methods: tuple[str, ...] = ("
     says either way."""
     from hypcli.experiments.reporting.selection import chosen_and_best
 
-    entries = [e for e in table if e["method"] + e.get("classifier", "") in methods]
+    entries = [e for e in table if _ensemble(e) in methods]
     if not entries:
         return None, ("the selection measure has no ensemble run to score (runs recorded before "
                        "visited.npz carry no member accuracies)")
